@@ -1,0 +1,76 @@
+"""Command line: ``fsi <command> [options]``. Exit codes: 0 ok, 2 bad input, 3 not converged."""
+
+import argparse
+import logging
+import sys
+
+from fsi.errors import ConvergenceError, ParameterError
+
+log = logging.getLogger("fsi")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own errors: message and exit code 2, no traceback
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"fsi: error: {message}\n")
+        sys.exit(2)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-q", "--quiet", action="store_true", help="warnings only")
+    p.add_argument("-v", "--verbose", action="store_true", help="debug output (Newton residuals)")
+
+
+def _solid(args) -> int:
+    from fsi.config import read_case
+    from fsi.solid.study import CASE_TABLES, paper_pressures_Pa, run_inflation
+
+    parts = read_case(args.case, CASE_TABLES) if args.case else {
+        name: cls() for name, cls in CASE_TABLES.items()}
+    solid = parts["solid"]
+    overrides = {"pressure_Pa": args.pressure, "mesh": args.mesh, "dim": args.dim}
+    for key, value in overrides.items():
+        if value is not None:
+            setattr(solid, key, value)
+    solid.__post_init__()
+    pressures = paper_pressures_Pa() if args.paper_sweep else None
+    records = run_inflation(parts, args.out, pressures)
+    return 0 if all(r["converged"] for r in records) else 3
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``fsi`` argument parser."""
+    parser = _Parser(prog="fsi", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("solid", help="inflate the soft-wing section (hyperelastic, quasi-static)")
+    p.add_argument("--pressure", type=float, help="chamber pressure [Pa] in [-1e5, 2e5] "
+                   "(> 0: suction-side chamber, positive camber); default 35.5e3")
+    p.add_argument("--mesh", help="coarse|default|fine (2, 1, 0.5 mm)")
+    p.add_argument("--dim", type=int, help="2 (plane strain) or 3 (extruded span)")
+    p.add_argument("--case", help="case file (TOML); the resolved case is written to OUT")
+    p.add_argument("--paper-sweep", action="store_true",
+                   help="run the paper's pressures 0, 8.8, 18.8, 35.5, 44.3, 51.2 kPa")
+    p.add_argument("--out", required=True, help="results directory")
+    _common(p)
+    p.set_defaults(run=_solid)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``fsi`` console script."""
+    from fsi.logs import setup_logging
+
+    args = build_parser().parse_args(argv)
+    setup_logging(-1 if args.quiet else (1 if args.verbose else 0))
+    try:
+        return args.run(args)
+    except ParameterError as exc:
+        sys.stderr.write(f"fsi: error: {exc}\n")
+        return 2
+    except ConvergenceError as exc:
+        sys.stderr.write(f"fsi: not converged: {exc}\n")
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,47 @@
+"""gmsh -> dolfinx: build a gmsh model on rank 0, distribute the mesh over the communicator."""
+
+from collections.abc import Callable
+from contextlib import contextmanager
+
+import gmsh
+from mpi4py import MPI
+
+from dolfinx.io import gmsh as gmshio
+
+
+@contextmanager
+def gmsh_session(verbose: bool = False):
+    """Initialise gmsh for one model (finalising it afterwards unless it was already running)."""
+    owner = not gmsh.isInitialized()
+    if owner:
+        gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
+    gmsh.option.setNumber("General.NumThreads", 1)  # deterministic meshes
+    gmsh.clear()
+    try:
+        yield gmsh.model
+    finally:
+        gmsh.clear()
+        if owner:
+            gmsh.finalize()
+
+
+def mesh_from_gmsh(
+    build: Callable[[object], None], comm: MPI.Comm, gdim: int
+) -> gmshio.MeshData:
+    """Run ``build(gmsh.model)`` on rank 0 of ``comm`` and return the distributed mesh data.
+
+    ``build`` must create the geometry, the physical groups and the mesh. An exception on
+    rank 0 is re-raised on every rank, so no rank waits forever in the collective call.
+    """
+    error = None
+    with gmsh_session():
+        if comm.rank == 0:
+            try:
+                build(gmsh.model)
+            except Exception as exc:  # re-raised below on all ranks
+                error = exc
+        error = comm.bcast(error, root=0)
+        if error is not None:
+            raise error
+        return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)

@@ -1,0 +1,46 @@
+"""Figures (matplotlib, Agg backend): profiles, load curves. Call from rank 0."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def plot_profiles(path, profiles: list[dict], title: str = "") -> None:
+    """Undeformed/deformed sections: each dict has ``label``, ``upper``, ``lower`` (n, 2) [m]."""
+    fig, ax = plt.subplots(figsize=(9, 3.4))
+    for k, prof in enumerate(profiles):
+        style = dict(color=prof.get("color", f"C{k}"), lw=1.2, ls=prof.get("ls", "-"))
+        ax.plot(1e3 * prof["upper"][:, 0], 1e3 * prof["upper"][:, 1], label=prof["label"], **style)
+        ax.plot(1e3 * prof["lower"][:, 0], 1e3 * prof["lower"][:, 1], **style)
+        if "camber" in prof:
+            ax.plot(1e3 * prof["camber"][:, 0], 1e3 * prof["camber"][:, 1], lw=0.7, ls=":",
+                    color=style["color"])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=3, loc="lower left")
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def plot_curves(path, x, curves: list[dict], xlabel: str, title: str = "") -> None:
+    """Panels of y(x): each dict has ``y``, ``ylabel`` and optional ``ref_x``/``ref_y``/``ref_label``."""
+    fig, axes = plt.subplots(1, len(curves), figsize=(4 * len(curves), 3.3))
+    for ax, c in zip(axes if len(curves) > 1 else [axes], curves, strict=True):
+        ax.plot(x, c["y"], "o-", label=c.get("label", "fsi"))
+        if "ref_y" in c:
+            ax.plot(c["ref_x"], c["ref_y"], "s--", label=c.get("ref_label", "reference"))
+            ax.legend(fontsize=7)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(c["ylabel"])
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)

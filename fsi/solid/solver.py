@@ -1,0 +1,415 @@
+r"""Quasi-static finite-strain solid on a reference mesh: mixed u-p or displacement formulation.
+
+Mixed (Taylor-Hood P2-P1, perturbed Lagrangian), for materials :math:`m` on :math:`\Omega_m`:
+
+.. math::
+    \Pi(\mathbf u, p) = \sum_m \int_{\Omega_m}
+        \Big[\psi^m_\mathrm{iso}(\mathbf F) + p\,(J - 1) - \frac{p^2}{2\kappa_m}\Big]\,\mathrm d\Omega,
+
+    R(\mathbf u, p; \delta\mathbf u, \delta p) = D\Pi[\delta\mathbf u, \delta p]
+        + \sum_c \int_{\Gamma_c} p_c\, J\mathbf F^{-T}\mathbf N\cdot\delta\mathbf u\,\mathrm d\Gamma
+        - \int_{\Gamma_t} \hat{\mathbf t}\cdot\delta\mathbf u\,\mathrm d\Gamma
+        - \int_\Omega \mathbf b\cdot\delta\mathbf u\,\mathrm d\Omega = 0,
+
+so that :math:`p = \kappa (J - 1)` is the volumetric stress and the discrete problem does not
+lock as :math:`\kappa/\mu \to \infty`. :math:`p_c` is a follower pressure on a cavity wall
+:math:`\Gamma_c` (:math:`\mathbf N` the outward normal of the solid, so the load is
+:math:`-p_c \mathbf n\,\mathrm da` in the deformed state), :math:`\hat{\mathbf t}` a nominal traction
+(force per reference area, a dead load: what the fluid coupling sets), :math:`\mathbf b` a body
+force per reference volume. The displacement formulation uses :math:`\psi(\mathbf F)` in place of
+the bracket. Plane strain embeds the 2x2 deformation gradient with :math:`F_{33} = 1`.
+
+Newton (PETSc SNES, LU by MUMPS, or CG + GAMG with rigid-body near-nullspace for the
+displacement formulation) is run inside a load continuation that cuts the step back on failure.
+"""
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import basix.ufl
+import numpy as np
+import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
+
+import dolfinx
+from dolfinx import fem
+from dolfinx.fem.petsc import NonlinearProblem
+from fsi.errors import ConvergenceError, ParameterError
+from fsi.solid.materials import Material
+
+log = logging.getLogger("fsi.solid")
+
+
+@dataclass
+class SolverSettings:
+    """Numerical settings of the solid solver.
+
+    Attributes:
+        formulation: "mixed" (Taylor-Hood u-p, for nearly incompressible materials) or
+            "displacement".
+        degree: polynomial degree of the displacement (mixed: >= 2, pressure one lower).
+        quadrature_degree: quadrature degree of the stiffness terms; 0 means 2 * degree.
+        linear_solver: "mumps" (LU) or "gamg" (CG + smoothed aggregation; displacement only).
+        newton_rtol: relative residual tolerance of Newton.
+        newton_stol: relative step tolerance of Newton.
+        newton_max_it: Newton iterations per load step, >= 1.
+        load_steps: initial number of load steps of a continuation, >= 1.
+        max_cutbacks: step halvings allowed before a continuation gives up, >= 0.
+    """
+
+    formulation: str = "mixed"
+    degree: int = 2
+    quadrature_degree: int = 0
+    linear_solver: str = "mumps"
+    newton_rtol: float = 1e-10
+    newton_stol: float = 1e-10
+    newton_max_it: int = 20
+    load_steps: int = 4
+    max_cutbacks: int = 10
+
+    def __post_init__(self):
+        if self.formulation not in ("mixed", "displacement"):
+            raise ParameterError("formulation", self.formulation, "mixed|displacement")
+        if self.linear_solver not in ("mumps", "gamg"):
+            raise ParameterError("linear_solver", self.linear_solver, "mumps|gamg")
+        lowest = 2 if self.formulation == "mixed" else 1
+        if not lowest <= self.degree <= 4:
+            raise ParameterError("degree", self.degree, f"[{lowest}, 4] ({self.formulation})")
+        if self.formulation == "mixed" and self.linear_solver == "gamg":
+            raise ParameterError("linear_solver", "gamg", "mumps (the mixed form is a saddle point)")
+        if not 0 < self.newton_rtol < 1:
+            raise ParameterError("newton_rtol", self.newton_rtol, "(0, 1)")
+        if self.newton_max_it < 1:
+            raise ParameterError("newton_max_it", self.newton_max_it, "[1, inf)")
+        if self.load_steps < 1:
+            raise ParameterError("load_steps", self.load_steps, "[1, inf)")
+        if self.max_cutbacks < 0:
+            raise ParameterError("max_cutbacks", self.max_cutbacks, "[0, inf)")
+
+
+@dataclass
+class StepRecord:
+    """One converged load step: continuation parameter reached and Newton iterations used."""
+
+    load: float
+    newton_iterations: int
+
+
+class ContinuationError(ConvergenceError):
+    """A continuation stopped: ``last_converged`` is the load parameter of the kept state."""
+
+    def __init__(self, message: str, last_converged: float, records: list[StepRecord]):
+        super().__init__(message)
+        self.last_converged = last_converged
+        self.records = records
+
+
+def plane_strain_3x3(F):
+    """Embed a 2x2 deformation gradient in 3x3 with F33 = 1 (a 3x3 one is returned as is)."""
+    if F.ufl_shape == (3, 3):
+        return F
+    return ufl.as_matrix([[F[0, 0], F[0, 1], 0], [F[1, 0], F[1, 1], 0], [0, 0, 1]])
+
+
+@dataclass
+class _Loads:
+    pressures: list = field(default_factory=list)  # (facet tag, Constant)
+    tractions: list = field(default_factory=list)  # (facet tag, Function)
+    body_forces: list = field(default_factory=list)  # UFL vectors
+
+
+class HyperelasticSolid:
+    """Finite-strain solid with materials per cell tag, Dirichlet conditions and loads.
+
+    Build it, add boundary conditions and loads, then call :meth:`newton` or
+    :meth:`continuation`. The forms are compiled at the first solve.
+
+    Args:
+        mesh: reference mesh (2D means plane strain).
+        materials: cell tag -> material; the key ``None`` means the whole mesh.
+        cell_tags: cell markers (needed for more than one material).
+        facet_tags: facet markers used by :meth:`clamp`, :meth:`add_pressure` and friends.
+        settings: numerical settings.
+        prefix: PETSc options prefix.
+    """
+
+    def __init__(self, mesh, materials: dict, cell_tags=None, facet_tags=None,
+                 settings: SolverSettings | None = None, prefix: str = "fsi_solid_"):
+        self.mesh, self.cell_tags, self.facet_tags = mesh, cell_tags, facet_tags
+        self.settings = s = settings or SolverSettings()
+        self.materials = materials
+        self.prefix = prefix
+        self.mixed = s.formulation == "mixed"
+        for m in materials.values():
+            if self.mixed and not m.split:
+                raise ParameterError("formulation", "mixed",
+                                     f"displacement ({type(m).__name__} has no volumetric split)")
+        gdim = mesh.geometry.dim
+        cell = mesh.basix_cell()
+        Pu = basix.ufl.element("Lagrange", cell, s.degree, shape=(gdim,))
+        if self.mixed:
+            Pp = basix.ufl.element("Lagrange", cell, s.degree - 1)
+            self.W = fem.functionspace(mesh, basix.ufl.mixed_element([Pu, Pp]))
+            self.U = self.W.sub(0)
+        else:
+            self.W = fem.functionspace(mesh, Pu)
+            self.U = self.W
+        self.V = self.U.collapse()[0] if self.mixed else self.W
+        self.w = fem.Function(self.W, name="state")
+        self._bcs: list = []
+        self._loads = _Loads()
+        self._problem: NonlinearProblem | None = None
+        q = s.quadrature_degree or 2 * s.degree
+        md = {"quadrature_degree": q}
+        self.dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags, metadata=md)
+        self.ds = ufl.Measure("ds", domain=mesh, subdomain_data=facet_tags, metadata=md)
+        self._saved: np.ndarray | None = None
+
+    # -- kinematics -------------------------------------------------------------------------
+    @property
+    def u(self):
+        """Displacement as a UFL expression of the state."""
+        return ufl.split(self.w)[0] if self.mixed else self.w
+
+    def deformation_gradient(self):
+        """F = I + grad u (gdim x gdim)."""
+        return ufl.Identity(self.mesh.geometry.dim) + ufl.grad(self.u)
+
+    # -- boundary conditions and loads --------------------------------------------------------
+    def _facets(self, where) -> np.ndarray:
+        fdim = self.mesh.topology.dim - 1
+        if isinstance(where, (int, np.integer)):
+            return self.facet_tags.find(int(where))
+        if where == "boundary":
+            self.mesh.topology.create_connectivity(fdim, fdim + 1)
+            return dolfinx.mesh.exterior_facet_indices(self.mesh.topology)
+        return dolfinx.mesh.locate_entities_boundary(self.mesh, fdim, where)
+
+    def _dirichlet(self, sub, facets, value=None) -> fem.DirichletBC:
+        fdim = self.mesh.topology.dim - 1
+        if sub is self.W:
+            g = fem.Function(self.W)
+            if value is not None:
+                g.interpolate(fem.Expression(value, self.W.element.interpolation_points))
+            dofs = fem.locate_dofs_topological(self.W, fdim, facets)
+            return fem.dirichletbc(g, dofs)
+        V, _ = sub.collapse()
+        g = fem.Function(V)
+        if value is not None:
+            g.interpolate(fem.Expression(value, V.element.interpolation_points))
+        dofs = fem.locate_dofs_topological((sub, V), fdim, facets)
+        return fem.dirichletbc(g, dofs, sub)
+
+    def clamp(self, where, components: tuple[int, ...] | None = None) -> None:
+        """u = 0 (or only the given components) on a facet tag, "boundary" or a marker."""
+        facets = self._facets(where)
+        if components is None:
+            self._bcs.append(self._dirichlet(self.U, facets))
+        else:
+            self._bcs += [self._dirichlet(self.U.sub(i), facets) for i in components]
+        self._problem = None
+
+    def prescribe(self, where, value) -> fem.Function:
+        """u = value (a UFL vector of x) on a facet set; returns the boundary-value Function."""
+        bc = self._dirichlet(self.U, self._facets(where), value)
+        self._bcs.append(bc)
+        self._problem = None
+        return bc.g
+
+    def add_pressure(self, tag: int, value_Pa: float = 0.0) -> fem.Constant:
+        """Follower pressure on the facets ``tag`` (pushing into the solid); returns its Constant."""
+        c = fem.Constant(self.mesh, PETSc.ScalarType(value_Pa))
+        self._loads.pressures.append((tag, c))
+        self._problem = None
+        return c
+
+    def add_traction(self, tag: int) -> fem.Function:
+        """Nominal traction (force per reference area, dead load) on ``tag``; returns it, zero."""
+        t = fem.Function(self.V, name="traction")
+        self._loads.tractions.append((tag, t))
+        self._problem = None
+        return t
+
+    def add_body_force(self, b) -> None:
+        """Body force per unit reference volume (UFL vector)."""
+        self._loads.body_forces.append(b)
+        self._problem = None
+
+    # -- forms --------------------------------------------------------------------------------
+    def _residual(self):
+        F = ufl.variable(self.deformation_gradient())
+        F3 = plane_strain_3x3(F)
+        J = ufl.det(F)
+        if self.mixed:
+            _, p = ufl.split(self.w)
+            v, _ = ufl.TestFunctions(self.W)
+        else:
+            v = ufl.TestFunction(self.W)
+        energy = 0
+        for tag, mat in self.materials.items():
+            dx = self.dx if tag is None else self.dx(tag)
+            if self.mixed:
+                energy += (mat.psi_iso(F3) + p * (J - 1) - p**2 / (2 * mat.kappa)) * dx
+            else:
+                energy += mat.psi(F3) * dx
+        R = ufl.derivative(energy, self.w, ufl.TestFunction(self.W))
+        for tag, pc in self._loads.pressures:
+            n0 = ufl.FacetNormal(self.mesh)
+            R += pc * J * ufl.dot(ufl.inv(F).T * n0, v) * self.ds(tag)
+        for tag, t in self._loads.tractions:
+            R -= ufl.dot(t, v) * self.ds(tag)
+        for b in self._loads.body_forces:
+            R -= ufl.dot(b, v) * self.dx
+        return R
+
+    def _petsc_options(self) -> dict:
+        s = self.settings
+        opts = {
+            "snes_type": "newtonls",
+            "snes_linesearch_type": "basic",
+            "snes_rtol": s.newton_rtol,
+            "snes_atol": 1e-14,
+            "snes_stol": s.newton_stol,
+            "snes_max_it": s.newton_max_it,
+            "snes_divergence_tolerance": 1e8,
+        }
+        if s.linear_solver == "mumps":
+            opts |= {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps",
+                     "mat_mumps_icntl_14": 200}
+        else:
+            opts |= {"ksp_type": "cg", "ksp_rtol": 1e-10, "pc_type": "gamg",
+                     "pc_gamg_threshold": 0.01, "mg_levels_ksp_type": "chebyshev",
+                     "mg_levels_pc_type": "jacobi"}
+        return opts
+
+    def _build(self) -> NonlinearProblem:
+        R = self._residual()
+        Jac = ufl.derivative(R, self.w, ufl.TrialFunction(self.W))
+        problem = NonlinearProblem(R, self.w, bcs=self._bcs, J=Jac,
+                                   petsc_options_prefix=self.prefix,
+                                   petsc_options=self._petsc_options())
+        if self.settings.linear_solver == "gamg":
+            problem.A.setNearNullSpace(rigid_body_modes(self.W))
+
+        def monitor(snes, it, norm):
+            log.debug("    newton %2d  |R| = %.3e", it, norm)
+
+        problem.solver.setMonitor(monitor)
+        return problem
+
+    # -- solves -------------------------------------------------------------------------------
+    def newton(self) -> int:
+        """One Newton solve at the current loads; returns iterations, restores state on failure."""
+        if self._problem is None:
+            self._problem = self._build()
+        backup = self.w.x.array.copy()
+        snes = self._problem.solver
+        try:
+            self._problem.solve()
+            reason = snes.getConvergedReason()
+        except PETSc.Error:
+            reason = -100
+        finite = self.mesh.comm.allreduce(bool(np.isfinite(self.w.x.array).all()), op=MPI.LAND)
+        its = snes.getIterationNumber()
+        if reason <= 0 or not finite:
+            self.w.x.array[:] = backup
+            raise ConvergenceError(f"Newton failed after {its} iterations (SNES reason {reason})")
+        return its
+
+    def continuation(self, set_load: Callable[[float], None], steps: int | None = None,
+                     label: str = "load") -> list[StepRecord]:
+        """Drive ``set_load(s)`` from s = 0 (the current, converged state) to s = 1.
+
+        Steps start at 1/steps, grow by 1.5 after an easy step, halve after a failure. After
+        ``max_cutbacks`` halvings the last converged state is kept and :class:`ContinuationError`
+        says where it stopped.
+        """
+        s = self.settings
+        ds = 1.0 / (steps or s.load_steps)
+        min_ds = ds / 2**s.max_cutbacks
+        done, records = 0.0, []
+        while done < 1.0 - 1e-12:
+            trial = min(1.0, done + ds)
+            set_load(trial)
+            try:
+                its = self.newton()
+            except ConvergenceError as exc:
+                ds /= 2
+                log.info("  %s %.4f: %s; cutting the step back to %.4g", label, trial, exc, ds)
+                if ds < min_ds:
+                    set_load(done)
+                    raise ContinuationError(
+                        f"{label} continuation stopped at {done:.6g} of 1 after "
+                        f"{s.max_cutbacks} cut-backs", done, records) from exc
+                continue
+            done = trial
+            records.append(StepRecord(done, its))
+            log.info("  %s %.4f converged in %d Newton iterations", label, done, its)
+            if its <= 5:
+                ds *= 1.5
+        return records
+
+    # -- state --------------------------------------------------------------------------------
+    def displacement(self) -> fem.Function:
+        """A copy of the displacement field (in the collapsed space V)."""
+        if not self.mixed:
+            u = fem.Function(self.V, name="displacement")
+            u.x.array[:] = self.w.x.array
+            return u
+        u = self.w.sub(0).collapse()
+        u.name = "displacement"
+        return u
+
+    def pressure(self) -> fem.Function | None:
+        """A copy of the volumetric stress field p (mixed formulation only)."""
+        if not self.mixed:
+            return None
+        p = self.w.sub(1).collapse()
+        p.name = "pressure"
+        return p
+
+    def save_state(self) -> None:
+        """Remember the current state (for the coupling's checkpoint/restore)."""
+        self._saved = self.w.x.array.copy()
+
+    def restore_state(self) -> None:
+        """Go back to the last saved state."""
+        if self._saved is not None:
+            self.w.x.array[:] = self._saved
+            self.w.x.scatter_forward()
+
+    @property
+    def num_dofs(self) -> int:
+        """Global number of degrees of freedom."""
+        im = self.W.dofmap.index_map
+        return im.size_global * self.W.dofmap.index_map_bs
+
+
+def rigid_body_modes(V) -> PETSc.NullSpace:
+    """Rigid-body modes of a vector P_k space (2D: 3, 3D: 6), orthonormalised, for GAMG."""
+    gdim = V.mesh.geometry.dim
+    im = V.dofmap.index_map
+    bs = V.dofmap.index_map_bs
+    n = im.size_local
+    x = V.tabulate_dof_coordinates()[:n]
+    nmodes = 3 if gdim == 2 else 6
+    basis = [np.zeros(n * bs) for _ in range(nmodes)]
+    for i in range(gdim):
+        basis[i][i::bs] = 1.0
+    if gdim == 2:
+        basis[2][0::bs], basis[2][1::bs] = -x[:, 1], x[:, 0]
+    else:
+        for k, (a, b) in enumerate(((0, 1), (1, 2), (2, 0))):
+            basis[3 + k][a::bs], basis[3 + k][b::bs] = -x[:, b], x[:, a]
+    vecs = []
+    for b in basis:
+        vec = PETSc.Vec().createMPI((n * bs, None), comm=V.mesh.comm)
+        vec.array[:] = b
+        vecs.append(vec)
+    for i, vi in enumerate(vecs):  # modified Gram-Schmidt (collective dots)
+        for vj in vecs[:i]:
+            vi.axpy(-vi.dot(vj), vj)
+        vi.normalize()
+    return PETSc.NullSpace().create(vectors=vecs, comm=V.mesh.comm)

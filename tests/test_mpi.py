@@ -1,0 +1,19 @@
+"""1 and 2 MPI ranks agree (run by `make test` under mpiexec -n 2; serially it is 1 vs 1)."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fsi.solid.wing import SoftWingSolid, WingSolidOptions
+
+
+@pytest.mark.mpi
+def test_soft_wing_serial_and_parallel_agree():
+    results = {}
+    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+        wing = SoftWingSolid(options=WingSolidOptions(mesh="coarse"), comm=comm)
+        assert wing.inflate(35.5e3).converged
+        results[name] = np.array([*wing.te_displacement(), wing.chamber_area_change(),
+                                  wing.camber()["max_camber_m"]])
+    rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
+    assert rel.max() < 1e-8, rel

@@ -1,0 +1,105 @@
+"""The soft-wing structure: paper pressures, sign convention, symmetry, CLI contract."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fsi.errors import ParameterError
+from fsi.solid.study import paper_pressures_Pa
+from fsi.solid.wing import SoftWingSolid, WingSolidOptions, check_pressure
+
+
+@pytest.fixture(scope="module")
+def coarse_sweep():
+    wing = SoftWingSolid(options=WingSolidOptions(mesh="coarse"), comm=MPI.COMM_SELF)
+    out = []
+    for p in [p for p in paper_pressures_Pa() if p > 0]:
+        r = wing.inflate(p)
+        out.append((p, r, wing.te_displacement(), wing.chamber_area_change(), wing.camber()))
+    return out
+
+
+def test_converges_at_every_paper_pressure(coarse_sweep):
+    assert len(coarse_sweep) == 5
+    assert all(r.converged for _, r, *_ in coarse_sweep)
+
+
+def test_inflation_bends_te_to_pressure_side_monotonically(coarse_sweep):
+    dy = [te[1] for _, _, te, _, _ in coarse_sweep]
+    assert all(d < 0 for d in dy)
+    assert np.all(np.diff(dy) < 0)
+    area = [a for *_, a, _ in coarse_sweep]
+    assert np.all(np.diff(area) > 0) and area[0] > 0
+    camber = [c["max_camber_m"] for *_, c in coarse_sweep]
+    assert all(c > 0 for c in camber)
+
+
+def test_negative_pressure_is_the_mirror_image():
+    wing = SoftWingSolid(options=WingSolidOptions(mesh="coarse"), comm=MPI.COMM_SELF)
+    wing.inflate(18.8e3)
+    up = wing.te_displacement()
+    wing2 = SoftWingSolid(options=WingSolidOptions(mesh="coarse"), comm=MPI.COMM_SELF)
+    wing2.inflate(-18.8e3)
+    down = wing2.te_displacement()
+    assert down[1] == pytest.approx(-up[1], rel=0.02)  # meshes are not exactly mirror images
+    assert down[0] == pytest.approx(up[0], rel=0.05, abs=2e-5)
+
+
+@pytest.mark.parametrize("p", [-100.1e3, 200.1e3])
+def test_pressure_range(p):
+    with pytest.raises(ParameterError, match="pressure_Pa"):
+        check_pressure(p)
+
+
+def test_cli_contract_and_errors(tmp_path):
+    cmd = [sys.executable, "-m", "fsi.cli", "solid", "--mesh", "coarse", "-q"]
+    ok = subprocess.run(cmd + ["--pressure", "8.8e3", "--out", str(tmp_path)],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    data = json.loads((tmp_path / "solid.json").read_text())
+    for key in ("pressure_Pa", "converged", "te_displacement_m", "max_camber_m",
+                "max_camber_x_over_c", "chamber_area_change_m2", "newton_iterations",
+                "num_dofs", "wall_time_s"):
+        assert key in data
+    assert data["converged"] and data["te_displacement_m"][1] < 0
+    assert (tmp_path / "case.toml").exists() and (tmp_path / "profile.png").exists()
+    bad = subprocess.run(cmd + ["--pressure", "3e5", "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "pressure_Pa" in bad.stderr and "Traceback" not in bad.stderr
+    case = tmp_path / "bad.toml"
+    case.write_text("[section]\nskin_thickness_m = 0.02\n")
+    bad = subprocess.run(cmd + ["--case", str(case), "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "section.skin_thickness_m" in bad.stderr
+    case.write_text("[solid]\npresure_Pa = 1.0\n")
+    bad = subprocess.run(cmd + ["--case", str(case), "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "solid.presure_Pa" in bad.stderr
+
+
+def test_resolved_case_reruns_identically(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    cmd = [sys.executable, "-m", "fsi.cli", "solid", "--mesh", "coarse", "-q"]
+    subprocess.run(cmd + ["--pressure", "8.8e3", "--out", str(a)], check=True)
+    subprocess.run(cmd + ["--case", str(a / "case.toml"), "--out", str(b)], check=True)
+    ja = json.loads((a / "solid.json").read_text())
+    jb = json.loads((b / "solid.json").read_text())
+    assert ja["te_displacement_m"] == jb["te_displacement_m"]
+
+
+@pytest.mark.slow
+def test_mesh_convergence_richardson():
+    """TE deflection at 51.2 kPa on three meshes: finest within 1 % of the extrapolate."""
+    dy = []
+    for mesh in ("coarse", "default", "fine"):
+        wing = SoftWingSolid(options=WingSolidOptions(mesh=mesh), comm=MPI.COMM_SELF)
+        assert wing.inflate(51.2e3).converged
+        dy.append(wing.te_displacement()[1])
+    e1, e2 = dy[0] - dy[1], dy[1] - dy[2]
+    order = np.log(abs(e1 / e2)) / np.log(2.0)
+    extrapolated = dy[2] - e2 / (2**order - 1)
+    assert abs(dy[2] - extrapolated) < 0.01 * abs(extrapolated)
