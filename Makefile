@@ -37,11 +37,11 @@ test-serial: venv
 	$(PY) -m pytest -m "not slow" -q
 
 test-mpi: venv
-	$(MPIEXEC) -n $(NP) $(PY) -m pytest -m "mpi and not slow" -q -p no:cacheprovider
+	$(MPIEXEC) -n $(NP) tests/rank0_output.sh $(PY) -m pytest -m "mpi and not slow" -q -p no:cacheprovider
 
 test-all: venv
 	$(PY) -m pytest -q
-	$(MPIEXEC) -n $(NP) $(PY) -m pytest -m mpi -q -p no:cacheprovider
+	$(MPIEXEC) -n $(NP) tests/rank0_output.sh $(PY) -m pytest -m mpi -q -p no:cacheprovider
 
 bench: venv
 	$(PY) bench/run.py --out results/bench
