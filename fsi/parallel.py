@@ -1,10 +1,9 @@
 """Small MPI helpers: point evaluation and gathering of distributed values on every rank."""
 
-import numpy as np
-from mpi4py import MPI
-
 import dolfinx
+import numpy as np
 from dolfinx import fem
+from mpi4py import MPI
 
 
 def evaluate(function: fem.Function, points: np.ndarray) -> np.ndarray:

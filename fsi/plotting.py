@@ -29,7 +29,7 @@ def plot_profiles(path, profiles: list[dict], title: str = "") -> None:
 
 
 def plot_curves(path, x, curves: list[dict], xlabel: str, title: str = "") -> None:
-    """Panels of y(x): each dict has ``y``, ``ylabel`` and optional ``ref_x``/``ref_y``/``ref_label``."""
+    """One panel per curve: dicts with ``y``, ``ylabel``, optional ``ref_x``, ``ref_y``."""
     fig, axes = plt.subplots(1, len(curves), figsize=(4 * len(curves), 3.3))
     for ax, c in zip(axes if len(curves) > 1 else [axes], curves, strict=True):
         ax.plot(x, c["y"], "o-", label=c.get("label", "fsi"))

@@ -31,7 +31,8 @@ def write_csv(path: str | Path, header: list[str], rows: list[list], comm=MPI.CO
     if comm.rank == 0:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         lines = [",".join(header)]
-        lines += [",".join(f"{v:.10g}" if isinstance(v, float) else str(v) for v in r) for r in rows]
+        fmt = lambda v: f"{v:.10g}" if isinstance(v, float) else str(v)  # noqa: E731
+        lines += [",".join(fmt(v) for v in r) for r in rows]
         Path(path).write_text("\n".join(lines) + "\n")
 
 

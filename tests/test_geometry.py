@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
+import ufl
+from dolfinx import fem
 from mpi4py import MPI
 
-from dolfinx import fem
-import ufl
 from fsi.errors import ParameterError
 from fsi.geometry import softwing as sw
 from fsi.geometry.meshing import mesh_from_gmsh

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 import ufl
+from dolfinx import fem, mesh
 from mpi4py import MPI
 
-from dolfinx import fem, mesh
 from fsi.errors import ParameterError
 from fsi.solid.materials import ECOFLEX_00_50, MooneyRivlin, NeoHookean, StVenantKirchhoff
 from fsi.solid.solver import plane_strain_3x3

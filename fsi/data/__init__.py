@@ -1,0 +1,1 @@
+"""Data files: the paper's numbers and published benchmark values, with their sources."""

@@ -4,9 +4,8 @@ from collections.abc import Callable
 from contextlib import contextmanager
 
 import gmsh
-from mpi4py import MPI
-
 from dolfinx.io import gmsh as gmshio
+from mpi4py import MPI
 
 
 @contextmanager

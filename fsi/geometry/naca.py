@@ -83,7 +83,9 @@ def naca4(code: str, n: int = 100, chord: float = 1.0, closed_te: bool = True) -
     x = 0.5 * (1.0 - np.cos(beta))
     yt = half_thickness(x, t, closed_te)
     if m > 0:
-        yc = np.where(x < p, m / p**2 * (2 * p * x - x**2), m / (1 - p) ** 2 * (1 - 2 * p + 2 * p * x - x**2))
+        fore = m / p**2 * (2 * p * x - x**2)
+        aft = m / (1 - p) ** 2 * (1 - 2 * p + 2 * p * x - x**2)
+        yc = np.where(x < p, fore, aft)
         dyc = np.where(x < p, 2 * m / p**2 * (p - x), 2 * m / (1 - p) ** 2 * (p - x))
         th = np.arctan(dyc)
         upper = np.column_stack([x - yt * np.sin(th), yc + yt * np.cos(th)])

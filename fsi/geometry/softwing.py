@@ -1,4 +1,4 @@
-"""The soft morphing wing section (Giordano et al. 2024, as modelled in the paper).
+r"""The soft morphing wing section (Giordano et al. 2024, as modelled in the paper).
 
 A NACA0016 section of chord c = 0.230 m: an aluminium leading-edge insert (clamped, not meshed),
 an EcoFlex 00-50 silicone body, a 2 mm PLA strain-limiting layer on the chord line, and two
@@ -276,6 +276,7 @@ class SoftWingSection:
             return SPAN_ROOT if zmax < 0.5 * span else SPAN_TIP
         if xmax - xmin < tol and abs(xmin - xi) < tol:
             return CLAMP
-        if xmin > x0 - tol and xmax < x1 + tol:  # only cavity walls lie within the chamber's x range
+        # Only cavity walls lie entirely within the chambers' chordwise range.
+        if xmin > x0 - tol and xmax < x1 + tol:
             return CHAMBER_UPPER if ymin > 0 else CHAMBER_LOWER
         return WETTED

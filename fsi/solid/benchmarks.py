@@ -14,10 +14,10 @@ from importlib import resources
 
 import numpy as np
 import ufl
-from mpi4py import MPI
-
 from dolfinx import fem
 from dolfinx import mesh as dmesh
+from mpi4py import MPI
+
 from fsi.parallel import evaluate
 from fsi.solid.materials import MooneyRivlin, NeoHookean
 from fsi.solid.solver import HyperelasticSolid, SolverSettings, plane_strain_3x3

@@ -24,7 +24,7 @@ def invariants(F3):
 
 
 class Material:
-    """Base class: ``psi(F3)`` = ``psi_iso(F3)`` + ``psi_vol(J)``; ``kappa``, ``mu`` initial moduli."""
+    """Base: ``psi(F3) = psi_iso(F3) + psi_vol(J)``; ``kappa`` and ``mu`` are initial moduli."""
 
     split = True  # psi = psi_iso + U(J), usable by the mixed u-p formulation
 
@@ -140,7 +140,9 @@ class NeoHookean(Material):
 
 @dataclass(frozen=True)
 class StVenantKirchhoff(Material):
-    r"""St Venant-Kirchhoff, :math:`\psi = \frac{\lambda}{2}(\mathrm{tr}\,\mathbf E)^2 + \mu\,\mathbf E:\mathbf E`.
+    r"""St Venant-Kirchhoff material.
+
+    :math:`\psi = \frac{\lambda}{2}(\mathrm{tr}\,\mathbf E)^2 + \mu\,\mathbf E:\mathbf E`.
 
     The Turek-Hron benchmark's solid law. It has no isochoric/volumetric split, so it is used
     with the displacement formulation only.

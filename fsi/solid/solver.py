@@ -4,7 +4,8 @@ Mixed (Taylor-Hood P2-P1, perturbed Lagrangian), for materials :math:`m` on :mat
 
 .. math::
     \Pi(\mathbf u, p) = \sum_m \int_{\Omega_m}
-        \Big[\psi^m_\mathrm{iso}(\mathbf F) + p\,(J - 1) - \frac{p^2}{2\kappa_m}\Big]\,\mathrm d\Omega,
+        \Big[\psi^m_\mathrm{iso}(\mathbf F) + p\,(J - 1) - \frac{p^2}{2\kappa_m}\Big]
+        \,\mathrm d\Omega,
 
     R(\mathbf u, p; \delta\mathbf u, \delta p) = D\Pi[\delta\mathbf u, \delta p]
         + \sum_c \int_{\Gamma_c} p_c\, J\mathbf F^{-T}\mathbf N\cdot\delta\mathbf u\,\mathrm d\Gamma
@@ -14,7 +15,8 @@ Mixed (Taylor-Hood P2-P1, perturbed Lagrangian), for materials :math:`m` on :mat
 so that :math:`p = \kappa (J - 1)` is the volumetric stress and the discrete problem does not
 lock as :math:`\kappa/\mu \to \infty`. :math:`p_c` is a follower pressure on a cavity wall
 :math:`\Gamma_c` (:math:`\mathbf N` the outward normal of the solid, so the load is
-:math:`-p_c \mathbf n\,\mathrm da` in the deformed state), :math:`\hat{\mathbf t}` a nominal traction
+:math:`-p_c \mathbf n\,\mathrm da` in the deformed state), :math:`\hat{\mathbf t}` a nominal
+traction
 (force per reference area, a dead load: what the fluid coupling sets), :math:`\mathbf b` a body
 force per reference volume. The displacement formulation uses :math:`\psi(\mathbf F)` in place of
 the bracket. Plane strain embeds the 2x2 deformation gradient with :math:`F_{33} = 1`.
@@ -28,16 +30,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import basix.ufl
+import dolfinx
 import numpy as np
 import ufl
+from dolfinx import fem
+from dolfinx.fem.petsc import NonlinearProblem
 from mpi4py import MPI
 from petsc4py import PETSc
 
-import dolfinx
-from dolfinx import fem
-from dolfinx.fem.petsc import NonlinearProblem
 from fsi.errors import ConvergenceError, ParameterError
-from fsi.solid.materials import Material
 
 log = logging.getLogger("fsi.solid")
 
@@ -78,7 +79,8 @@ class SolverSettings:
         if not lowest <= self.degree <= 4:
             raise ParameterError("degree", self.degree, f"[{lowest}, 4] ({self.formulation})")
         if self.formulation == "mixed" and self.linear_solver == "gamg":
-            raise ParameterError("linear_solver", "gamg", "mumps (the mixed form is a saddle point)")
+            raise ParameterError("linear_solver", "gamg",
+                                 "mumps (the mixed form is a saddle point)")
         if not 0 < self.newton_rtol < 1:
             raise ParameterError("newton_rtol", self.newton_rtol, "(0, 1)")
         if self.newton_max_it < 1:
@@ -203,7 +205,7 @@ class HyperelasticSolid:
         return fem.dirichletbc(g, dofs, sub)
 
     def clamp(self, where, components: tuple[int, ...] | None = None) -> None:
-        """u = 0 (or only the given components) on a facet tag, "boundary" or a marker."""
+        """U = 0 (or only the given components) on a facet tag, "boundary" or a marker."""
         facets = self._facets(where)
         if components is None:
             self._bcs.append(self._dirichlet(self.U, facets))
@@ -212,14 +214,14 @@ class HyperelasticSolid:
         self._problem = None
 
     def prescribe(self, where, value) -> fem.Function:
-        """u = value (a UFL vector of x) on a facet set; returns the boundary-value Function."""
+        """U = value (a UFL vector of x) on a facet set; returns the boundary-value Function."""
         bc = self._dirichlet(self.U, self._facets(where), value)
         self._bcs.append(bc)
         self._problem = None
         return bc.g
 
     def add_pressure(self, tag: int, value_Pa: float = 0.0) -> fem.Constant:
-        """Follower pressure on the facets ``tag`` (pushing into the solid); returns its Constant."""
+        """Follower pressure on facets ``tag`` (pushing into the solid); returns its Constant."""
         c = fem.Constant(self.mesh, PETSc.ScalarType(value_Pa))
         self._loads.pressures.append((tag, c))
         self._problem = None

@@ -159,7 +159,8 @@ def _figures(out: Path, records: list[dict], section: SoftWingSection) -> None:
               "lower": ref.lower}]
     for k, r in enumerate(records):
         profs.append({"label": f"{r['pressure_Pa'] / 1e3:.1f} kPa", "color": f"C{k}",
-                      "upper": np.array(r["profile_upper_m"]), "lower": np.array(r["profile_lower_m"]),
+                      "upper": np.array(r["profile_upper_m"]),
+                      "lower": np.array(r["profile_lower_m"]),
                       "camber": np.array(r["camber_line_m"])})
     plot_profiles(out / "profile.png", profs, "soft wing: deformed sections (dotted: camber lines)")
     if len(records) > 1:

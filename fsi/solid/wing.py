@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import ufl
-
 from dolfinx import fem
+
 from fsi.errors import ParameterError
 from fsi.geometry import softwing as sw
 from fsi.geometry.meshing import mesh_from_gmsh
@@ -56,7 +56,8 @@ class WingSolidOptions:
         """Element size [m] of the chosen preset."""
         if isinstance(self.mesh, str):
             if self.mesh not in sw.MESH_PRESETS_M:
-                raise ParameterError("mesh", self.mesh, "|".join(sw.MESH_PRESETS_M) + " or a size in m")
+                allowed = "|".join(sw.MESH_PRESETS_M) + " or a size in m"
+                raise ParameterError("mesh", self.mesh, allowed)
             return sw.MESH_PRESETS_M[self.mesh]
         if not 1e-5 <= float(self.mesh) <= 0.02:
             raise ParameterError("mesh", self.mesh, "[1e-5, 0.02] m")
