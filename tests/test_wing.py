@@ -103,3 +103,18 @@ def test_mesh_convergence_richardson():
     order = np.log(abs(e1 / e2)) / np.log(2.0)
     extrapolated = dy[2] - e2 / (2**order - 1)
     assert abs(dy[2] - extrapolated) < 0.01 * abs(extrapolated)
+
+
+def test_failed_ramp_keeps_last_converged_state():
+    from fsi.solid.solver import SolverSettings
+
+    tight = SolverSettings(newton_max_it=4, max_cutbacks=1, load_steps=2)
+    wing = SoftWingSolid(options=WingSolidOptions(mesh="coarse"), settings=tight,
+                         comm=MPI.COMM_SELF)
+    result = wing.inflate(51.2e3)
+    assert not result.converged
+    assert 0.0 <= result.reached_pressure_Pa < 51.2e3
+    assert "last converged pressure" in result.message
+    assert wing.pressure_Pa == result.reached_pressure_Pa
+    # the kept state is the converged one: re-solving at that pressure needs no iteration
+    assert wing.solid.newton() <= 1

@@ -1,6 +1,8 @@
 r"""Quasi-static finite-strain solid on a reference mesh: mixed u-p or displacement formulation.
 
-Mixed (Taylor-Hood P2-P1, perturbed Lagrangian), for materials :math:`m` on :math:`\Omega_m`:
+Mixed (Taylor-Hood P2-P1, perturbed Lagrangian), for nearly incompressible materials :math:`m`
+(:math:`\kappa \ge 20\mu`) on :math:`\Omega_m`; compressible ones (a stiff layer) use their full
+:math:`\psi(\mathbf F)` and carry no pressure, so p is discontinuous across their interface:
 
 .. math::
     \Pi(\mathbf u, p) = \sum_m \int_{\Omega_m}
@@ -39,8 +41,12 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fsi.errors import ConvergenceError, ParameterError
+from fsi.solid.materials import Material
 
 log = logging.getLogger("fsi.solid")
+
+NEARLY_INCOMPRESSIBLE = 20.0
+"""kappa/mu from which a material carries the pressure field of the mixed formulation."""
 
 
 @dataclass
@@ -168,6 +174,8 @@ class HyperelasticSolid:
         self.dx = ufl.Measure("dx", domain=mesh, subdomain_data=cell_tags, metadata=md)
         self.ds = ufl.Measure("ds", domain=mesh, subdomain_data=facet_tags, metadata=md)
         self._saved: np.ndarray | None = None
+        self._pressure_pins: list = []
+        self._residual_scale = 0.0  # largest initial Newton residual seen (sets the atol floor)
 
     # -- kinematics -------------------------------------------------------------------------
     @property
@@ -252,7 +260,7 @@ class HyperelasticSolid:
         energy = 0
         for tag, mat in self.materials.items():
             dx = self.dx if tag is None else self.dx(tag)
-            if self.mixed:
+            if self.mixed and self._uses_pressure(mat):
                 energy += (mat.psi_iso(F3) + p * (J - 1) - p**2 / (2 * mat.kappa)) * dx
             else:
                 energy += mat.psi(F3) * dx
@@ -286,7 +294,43 @@ class HyperelasticSolid:
                      "mg_levels_pc_type": "jacobi"}
         return opts
 
+    @staticmethod
+    def _uses_pressure(mat: Material) -> bool:
+        """Nearly incompressible materials carry the pressure field; the others do not."""
+        return mat.kappa >= NEARLY_INCOMPRESSIBLE * mat.mu
+
+    def _pin_unused_pressure(self) -> list:
+        """p = 0 at pressure dofs that touch no pressure-carrying cell.
+
+        So the pressure is discontinuous across the interface between a nearly incompressible
+        and a compressible material (a stiff layer): the compressible side has no pressure. A
+        continuous p across such an interface ties the two volumetric stresses together and
+        pollutes the solution (TE deflection of the wing 40 % off on the coarse mesh).
+        """
+        if not self.mixed:
+            return []
+        if None in self.materials:
+            if not self._uses_pressure(self.materials[None]):
+                raise ParameterError("formulation", "mixed", "displacement",
+                                     "the material is compressible (kappa < 20 mu)")
+            return []
+        tdim = self.mesh.topology.dim
+        Q, _ = self.W.sub(1).collapse()
+        with_p, without_p = [], []
+        for tag, mat in self.materials.items():
+            (with_p if self._uses_pressure(mat) else without_p).append(self.cell_tags.find(tag))
+        if not without_p:
+            return []
+        keep = fem.locate_dofs_topological((self.W.sub(1), Q), tdim, np.concatenate(with_p))
+        free = fem.locate_dofs_topological((self.W.sub(1), Q), tdim, np.concatenate(without_p))
+        unused = ~np.isin(free[0], keep[0])
+        dofs = [free[0][unused], free[1][unused]]
+        return [fem.dirichletbc(fem.Function(Q), dofs, self.W.sub(1))]
+
     def _build(self) -> NonlinearProblem:
+        self._bcs = [bc for bc in self._bcs if bc not in self._pressure_pins]
+        self._pressure_pins = self._pin_unused_pressure()
+        self._bcs += self._pressure_pins
         R = self._residual()
         Jac = ufl.derivative(R, self.w, ufl.TrialFunction(self.W))
         problem = NonlinearProblem(R, self.w, bcs=self._bcs, J=Jac,
@@ -296,6 +340,8 @@ class HyperelasticSolid:
             problem.A.setNearNullSpace(rigid_body_modes(self.W))
 
         def monitor(snes, it, norm):
+            if it == 0:
+                self._residual_scale = max(self._residual_scale, norm)
             log.debug("    newton %2d  |R| = %.3e", it, norm)
 
         problem.solver.setMonitor(monitor)
@@ -308,6 +354,8 @@ class HyperelasticSolid:
             self._problem = self._build()
         backup = self.w.x.array.copy()
         snes = self._problem.solver
+        # Absolute floor: a state already converged (round-off residual) is accepted as is.
+        snes.setTolerances(atol=1e-9 * self._residual_scale)
         try:
             self._problem.solve()
             reason = snes.getConvergedReason()
