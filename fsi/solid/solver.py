@@ -300,7 +300,7 @@ class HyperelasticSolid:
         return mat.kappa >= NEARLY_INCOMPRESSIBLE * mat.mu
 
     def _pin_unused_pressure(self) -> list:
-        """p = 0 at pressure dofs that touch no pressure-carrying cell.
+        """P = 0 at pressure dofs that touch no pressure-carrying cell.
 
         So the pressure is discontinuous across the interface between a nearly incompressible
         and a compressible material (a stiff layer): the compressible side has no pressure. A
