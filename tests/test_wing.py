@@ -118,3 +118,16 @@ def test_failed_ramp_keeps_last_converged_state():
     assert wing.pressure_Pa == result.reached_pressure_Pa
     # the kept state is the converged one: re-solving at that pressure needs no iteration
     assert wing.solid.newton() <= 1
+
+
+def test_3d_extruded_with_plane_ends_matches_plane_strain():
+    """The 3D mode (extruded span, u_z = 0 at both ends) reproduces the 2D section."""
+    out = {}
+    for dim in (2, 3):
+        opts = WingSolidOptions(mesh=0.004, dim=dim, span_m=0.008, span_layers=1,
+                                span_ends="plane")
+        wing = SoftWingSolid(options=opts, comm=MPI.COMM_SELF)
+        assert wing.inflate(8.8e3).converged
+        out[dim] = (wing.te_displacement()[1], wing.chamber_area_change())
+    assert out[3][0] == pytest.approx(out[2][0], rel=0.02)
+    assert out[3][1] == pytest.approx(out[2][1], rel=0.02)
