@@ -23,8 +23,8 @@ traction
 force per reference volume. The displacement formulation uses :math:`\psi(\mathbf F)` in place of
 the bracket. Plane strain embeds the 2x2 deformation gradient with :math:`F_{33} = 1`.
 
-Newton (PETSc SNES, LU by MUMPS, or CG + GAMG with rigid-body near-nullspace for the
-displacement formulation) is run inside a load continuation that cuts the step back on failure.
+Newton (PETSc SNES, LU by MUMPS) is run inside a load continuation that cuts the step back on
+failure.
 """
 
 import logging
@@ -58,7 +58,8 @@ class SolverSettings:
             "displacement".
         degree: polynomial degree of the displacement (mixed: >= 2, pressure one lower).
         quadrature_degree: quadrature degree of the stiffness terms; 0 means 2 * degree.
-        linear_solver: "mumps" (LU) or "gamg" (CG + smoothed aggregation; displacement only).
+        linear_solver: "mumps" (LU). An iterative option (GAMG for 3D) is planned; a first
+            CG + GAMG trial did not converge on Cook's membrane and was removed.
         newton_rtol: relative residual tolerance of Newton.
         newton_stol: relative step tolerance of Newton.
         newton_max_it: Newton iterations per load step, >= 1.
@@ -79,14 +80,11 @@ class SolverSettings:
     def __post_init__(self):
         if self.formulation not in ("mixed", "displacement"):
             raise ParameterError("formulation", self.formulation, "mixed|displacement")
-        if self.linear_solver not in ("mumps", "gamg"):
-            raise ParameterError("linear_solver", self.linear_solver, "mumps|gamg")
+        if self.linear_solver != "mumps":
+            raise ParameterError("linear_solver", self.linear_solver, "mumps")
         lowest = 2 if self.formulation == "mixed" else 1
         if not lowest <= self.degree <= 4:
             raise ParameterError("degree", self.degree, f"[{lowest}, 4] ({self.formulation})")
-        if self.formulation == "mixed" and self.linear_solver == "gamg":
-            raise ParameterError("linear_solver", "gamg",
-                                 "mumps (the mixed form is a saddle point)")
         if not 0 < self.newton_rtol < 1:
             raise ParameterError("newton_rtol", self.newton_rtol, "(0, 1)")
         if self.newton_max_it < 1:
@@ -285,13 +283,8 @@ class HyperelasticSolid:
             "snes_max_it": s.newton_max_it,
             "snes_divergence_tolerance": 1e8,
         }
-        if s.linear_solver == "mumps":
-            opts |= {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps",
-                     "mat_mumps_icntl_14": 200}
-        else:
-            opts |= {"ksp_type": "cg", "ksp_rtol": 1e-10, "pc_type": "gamg",
-                     "pc_gamg_threshold": 0.01, "mg_levels_ksp_type": "chebyshev",
-                     "mg_levels_pc_type": "jacobi"}
+        opts |= {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps",
+                 "mat_mumps_icntl_14": 200}
         return opts
 
     @staticmethod
@@ -336,8 +329,6 @@ class HyperelasticSolid:
         problem = NonlinearProblem(R, self.w, bcs=self._bcs, J=Jac,
                                    petsc_options_prefix=self.prefix,
                                    petsc_options=self._petsc_options())
-        if self.settings.linear_solver == "gamg":
-            problem.A.setNearNullSpace(rigid_body_modes(self.W))
 
         def monitor(snes, it, norm):
             if it == 0:
@@ -435,31 +426,3 @@ class HyperelasticSolid:
         """Global number of degrees of freedom."""
         im = self.W.dofmap.index_map
         return im.size_global * self.W.dofmap.index_map_bs
-
-
-def rigid_body_modes(V) -> PETSc.NullSpace:
-    """Rigid-body modes of a vector P_k space (2D: 3, 3D: 6), orthonormalised, for GAMG."""
-    gdim = V.mesh.geometry.dim
-    im = V.dofmap.index_map
-    bs = V.dofmap.index_map_bs
-    n = im.size_local
-    x = V.tabulate_dof_coordinates()[:n]
-    nmodes = 3 if gdim == 2 else 6
-    basis = [np.zeros(n * bs) for _ in range(nmodes)]
-    for i in range(gdim):
-        basis[i][i::bs] = 1.0
-    if gdim == 2:
-        basis[2][0::bs], basis[2][1::bs] = -x[:, 1], x[:, 0]
-    else:
-        for k, (a, b) in enumerate(((0, 1), (1, 2), (2, 0))):
-            basis[3 + k][a::bs], basis[3 + k][b::bs] = -x[:, b], x[:, a]
-    vecs = []
-    for b in basis:
-        vec = PETSc.Vec().createMPI((n * bs, None), comm=V.mesh.comm)
-        vec.array[:] = b
-        vecs.append(vec)
-    for i, vi in enumerate(vecs):  # modified Gram-Schmidt (collective dots)
-        for vj in vecs[:i]:
-            vi.axpy(-vi.dot(vj), vj)
-        vi.normalize()
-    return PETSc.NullSpace().create(vectors=vecs, comm=V.mesh.comm)
