@@ -211,7 +211,7 @@ class HyperelasticSolid:
         return fem.dirichletbc(g, dofs, sub)
 
     def clamp(self, where, components: tuple[int, ...] | None = None) -> None:
-        """U = 0 (or only the given components) on a facet tag, "boundary" or a marker."""
+        """Clamp: u = 0 (or only the given components) on a facet tag, "boundary" or a marker."""
         facets = self._facets(where)
         if components is None:
             self._bcs.append(self._dirichlet(self.U, facets))
@@ -220,7 +220,7 @@ class HyperelasticSolid:
         self._problem = None
 
     def prescribe(self, where, value) -> fem.Function:
-        """U = value (a UFL vector of x) on a facet set; returns the boundary-value Function."""
+        """Prescribe u = value (UFL vector of x) on facets; returns the boundary-value Function."""
         bc = self._dirichlet(self.U, self._facets(where), value)
         self._bcs.append(bc)
         self._problem = None
@@ -293,12 +293,12 @@ class HyperelasticSolid:
         return mat.kappa >= NEARLY_INCOMPRESSIBLE * mat.mu
 
     def _pin_unused_pressure(self) -> list:
-        """P = 0 at pressure dofs that touch no pressure-carrying cell.
+        """Pin p = 0 at pressure dofs that touch no pressure-carrying cell.
 
         So the pressure is discontinuous across the interface between a nearly incompressible
         and a compressible material (a stiff layer): the compressible side has no pressure. A
         continuous p across such an interface ties the two volumetric stresses together and
-        pollutes the solution (TE deflection of the wing 40 % off on the coarse mesh).
+        pollutes the solution (wing TE deflection 70 % too large on the coarse mesh).
         """
         if not self.mixed:
             return []
