@@ -38,6 +38,45 @@ def _solid(args) -> int:
     return 0 if all(r["converged"] for r in records) else 3
 
 
+BENCH_MESHES = {"coarse": (0.04, 0.008), "default": (0.02, 0.004), "fine": (0.01, 0.002)}
+
+
+def _bench(args) -> int:
+    from pathlib import Path
+
+    from fsi.fluid.benchmarks import CylinderMesh, schaefer_turek_2d1, schaefer_turek_2d2
+    from fsi.plotting import plot_curves
+    from fsi.results import write_json
+
+    h, h_cyl = BENCH_MESHES[args.mesh]
+    mesh = CylinderMesh(h, h_cyl)
+    out = Path(args.out)
+    if args.case == "2d-1":
+        res = schaefer_turek_2d1(mesh)
+        log.info("Schaefer-Turek 2D-1 (%d dofs): cD %.5f (%+.3f %%), cL %.6f (%+.2f %%), "
+                 "delta_p %.5f (%+.3f %%)", res["num_dofs"], res["cD"],
+                 100 * res["cD_rel_error"], res["cL"], 100 * res["cL_rel_error"],
+                 res["delta_p"], 100 * res["delta_p_rel_error"])
+        ok = res["converged"]
+    else:
+        if not 0 < args.dt <= 0.02:
+            from fsi.errors import ParameterError
+
+            raise ParameterError("--dt", args.dt, "(0, 0.02] s")
+        res = schaefer_turek_2d2(mesh, dt_s=args.dt, t_end_s=args.t_end)
+        log.info("Schaefer-Turek 2D-2 (%d dofs, dt %.4g s): St %.4f (range %s), cD_max %.4f, "
+                 "cL_max %.4f", res["num_dofs"], args.dt, res["St"], res["St_range"],
+                 res["cD_max"], res["cL_max"])
+        hist = res["history"]
+        plot_curves(out / "forces.png", hist["t"],
+                    [{"y": hist["cD"], "ylabel": "cD"}, {"y": hist["cL"], "ylabel": "cL"}],
+                    "t [s]", title=f"Schaefer-Turek 2D-2, St = {res['St']:.4f}")
+        ok = True
+    res["mesh"] = args.mesh
+    write_json(out / "result.json", res)
+    return 0 if ok else 3
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fsi`` argument parser."""
     parser = _Parser(prog="fsi", description=__doc__)
@@ -53,6 +92,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="results directory")
     _common(p)
     p.set_defaults(run=_solid)
+
+    p = sub.add_parser("bench", help="laminar flow benchmarks (Schaefer-Turek 1996)")
+    p.add_argument("benchmark", choices=["schaefer-turek"])
+    p.add_argument("case", choices=["2d-1", "2d-2"], help="2d-1 steady Re 20, 2d-2 Re 100")
+    p.add_argument("--mesh", choices=list(BENCH_MESHES), default="default",
+                   help="cell size far/at the cylinder: coarse 40/8, default 20/4, fine 10/2 mm")
+    p.add_argument("--dt", type=float, default=0.005, help="2d-2 time step [s], (0, 0.02]")
+    p.add_argument("--t-end", type=float, default=8.0, help="2d-2 end time [s]")
+    p.add_argument("--out", required=True, help="results directory")
+    _common(p)
+    p.set_defaults(run=_bench)
     return parser
 
 

@@ -17,3 +17,16 @@ def test_soft_wing_serial_and_parallel_agree():
                                   wing.camber()["max_camber_m"]])
     rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
     assert rel.max() < 1e-8, rel
+
+
+@pytest.mark.mpi
+def test_laminar_flow_serial_and_parallel_agree():
+    """Schaefer-Turek 2D-1 (coarse mesh): cD, cL, delta_p on 1 and 2 ranks agree to 1e-6."""
+    from fsi.fluid.benchmarks import CylinderMesh, schaefer_turek_2d1
+
+    results = {}
+    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+        r = schaefer_turek_2d1(CylinderMesh(0.04, 0.008), comm=comm)
+        results[name] = np.array([r["cD"], r["cL"], r["delta_p"]])
+    rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
+    assert rel.max() < 1e-6, rel

@@ -1,0 +1,1 @@
+"""Incompressible flow: stabilised Navier-Stokes (ALE), k-omega SST, wall distance, forces."""

@@ -1,0 +1,235 @@
+"""Laminar verification of the flow solver: a manufactured solution and Schaefer-Turek 2D-1/2D-2.
+
+Schaefer & Turek (1996) "Benchmark computations of laminar flow around a cylinder": a 2.2 x
+0.41 m channel, a cylinder of diameter 0.1 m centred at (0.2, 0.2), parabolic inflow, nu = 1e-3.
+Coefficients c = 2 F / (rho U_mean^2 D), delta_p = p(0.15, 0.2) - p(0.25, 0.2).
+"""
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+import dolfinx
+import numpy as np
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from fsi.data import benchmarks
+from fsi.errors import ParameterError
+from fsi.fluid.ns import FlowSettings, IncompressibleFlow, Inlet, Outlet, Traction, Wall
+from fsi.geometry.meshing import mesh_from_gmsh
+from fsi.parallel import evaluate
+
+log = logging.getLogger("fsi.fluid")
+
+INLET, OUTLET, WALLS, CYLINDER = 1, 2, 3, 4
+FLUID = 1
+
+
+# -- manufactured solution -------------------------------------------------------------------
+
+
+def manufactured(n: int, nu: float = 0.01, degree: int = 2, comm=MPI.COMM_WORLD) -> dict:
+    r"""Steady Navier-Stokes with a manufactured divergence-free solution on the unit square.
+
+    :math:`\mathbf u = (\sin^2\pi x\,\sin 2\pi y,\; -\sin 2\pi x\,\sin^2\pi y)`,
+    :math:`p = \cos\pi x\cos\pi y`, Re = U L / nu = 1 / nu; the body force is derived by UFL.
+    Velocity is prescribed on three sides, the exact traction on x = 1 (so p is determined).
+
+    Returns:
+        dict with n, h, num_dofs and the errors u_L2, u_H1 (seminorm), p_L2.
+    """
+    mesh = dolfinx.mesh.create_unit_square(comm, n, n)
+    fdim = mesh.topology.dim - 1
+    x = ufl.SpatialCoordinate(mesh)
+    pi = math.pi
+    u_ex = ufl.as_vector((ufl.sin(pi * x[0]) ** 2 * ufl.sin(2 * pi * x[1]),
+                          -ufl.sin(2 * pi * x[0]) * ufl.sin(pi * x[1]) ** 2))
+    p_ex = ufl.cos(pi * x[0]) * ufl.cos(pi * x[1])
+    sigma = -p_ex * ufl.Identity(2) + 2 * nu * ufl.sym(ufl.grad(u_ex))
+    f = ufl.grad(u_ex) * u_ex - ufl.div(sigma)
+    mesh.topology.create_connectivity(fdim, 2)
+    facets = dolfinx.mesh.exterior_facet_indices(mesh.topology)
+    mid = dolfinx.mesh.compute_midpoints(mesh, fdim, facets)
+    values = np.where(np.isclose(mid[:, 0], 1.0), 2, 1).astype(np.int32)
+    order = np.argsort(facets)
+    tags = dolfinx.mesh.meshtags(mesh, fdim, facets[order], values[order])
+
+    def exact_u(y):
+        return np.vstack([np.sin(pi * y[0]) ** 2 * np.sin(2 * pi * y[1]),
+                          -np.sin(2 * pi * y[0]) * np.sin(pi * y[1]) ** 2])
+
+    n_vec = ufl.as_vector((1.0, 0.0))
+    flow = IncompressibleFlow(
+        mesh, tags, nu, [Inlet(1, exact_u), Traction(2, sigma * n_vec)],
+        FlowSettings(degree=degree, cfl_initial=1e3), body_force=f)
+    # Re = 100 has more than one steady state on coarse meshes: start from the interpolant
+    # of the manufactured one (this tests the discretisation, not the globalisation)
+    u0 = fem.Function(flow.V)
+    u0.interpolate(exact_u)
+    flow.w.x.array[flow._V_to_W] = u0.x.array
+    report = flow.solve_steady()
+    u, p = ufl.split(flow.w)
+
+    def norm(expr):
+        return math.sqrt(comm.allreduce(fem.assemble_scalar(fem.form(
+            expr * ufl.dx(metadata={"quadrature_degree": 2 * degree + 4}))), op=MPI.SUM))
+
+    return {"n": n, "h": 1.0 / n, "num_dofs": flow.num_dofs(), "converged": report.converged,
+            "u_L2": norm(ufl.inner(u - u_ex, u - u_ex)),
+            "u_H1": norm(ufl.inner(ufl.grad(u - u_ex), ufl.grad(u - u_ex))),
+            "p_L2": norm((p - p_ex) ** 2)}
+
+
+# -- Schaefer-Turek ----------------------------------------------------------------------------
+
+
+@dataclass
+class CylinderMesh:
+    """Mesh of the Schaefer-Turek channel: size h_m far away, h_cyl_m on the cylinder."""
+
+    h_m: float = 0.02
+    h_cyl_m: float = 0.004
+    order: int = 2
+
+    def __post_init__(self):
+        if not 0 < self.h_cyl_m <= self.h_m <= 0.1:
+            raise ParameterError("mesh.h_m / h_cyl_m", (self.h_m, self.h_cyl_m),
+                                 "0 < h_cyl_m <= h_m <= 0.1 m")
+        if self.order not in (1, 2):
+            raise ParameterError("mesh.order", self.order, "1 or 2 (geometry degree)")
+
+
+def cylinder_channel(mesh_opts: CylinderMesh, comm=MPI.COMM_WORLD, length_m: float = 2.2):
+    """Gmsh mesh of the channel with the cylinder hole (triangles, curved edges if order 2)."""
+    L, H, c, r = length_m, 0.41, (0.2, 0.2), 0.05
+
+    def build(model):
+        occ = model.occ
+        rect = occ.addRectangle(0, 0, 0, L, H)
+        disk = occ.addDisk(c[0], c[1], 0, r, r)
+        fluid, _ = occ.cut([(2, rect)], [(2, disk)])
+        occ.synchronize()
+        model.addPhysicalGroup(2, [fluid[0][1]], FLUID, "fluid")
+        groups = {INLET: [], OUTLET: [], WALLS: [], CYLINDER: []}
+        for _, tag in model.getBoundary(fluid, oriented=False):
+            com = occ.getCenterOfMass(1, tag)
+            if np.isclose(com[0], 0.0):
+                groups[INLET].append(tag)
+            elif np.isclose(com[0], L):
+                groups[OUTLET].append(tag)
+            elif np.isclose(com[1], 0.0) or np.isclose(com[1], H):
+                groups[WALLS].append(tag)
+            else:
+                groups[CYLINDER].append(tag)
+        names = {INLET: "inlet", OUTLET: "outlet", WALLS: "walls", CYLINDER: "cylinder"}
+        for key, tags in groups.items():
+            model.addPhysicalGroup(1, tags, key, names[key])
+        dist = model.mesh.field.add("Distance")
+        model.mesh.field.setNumbers(dist, "CurvesList", groups[CYLINDER])
+        model.mesh.field.setNumber(dist, "Sampling", 200)
+        thr = model.mesh.field.add("Threshold")
+        model.mesh.field.setNumber(thr, "InField", dist)
+        model.mesh.field.setNumber(thr, "SizeMin", mesh_opts.h_cyl_m)
+        model.mesh.field.setNumber(thr, "SizeMax", mesh_opts.h_m)
+        model.mesh.field.setNumber(thr, "DistMin", 0.0)
+        model.mesh.field.setNumber(thr, "DistMax", 0.25)
+        model.mesh.field.setAsBackgroundMesh(thr)
+        import gmsh
+
+        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
+        gmsh.option.setNumber("Mesh.Algorithm", 6)
+        model.mesh.generate(2)
+        if mesh_opts.order == 2:
+            model.mesh.setOrder(2)
+
+    return mesh_from_gmsh(build, comm, gdim=2)
+
+
+def _parabolic(Umax: float, H: float = 0.41):
+    def u(x):
+        return np.vstack([4 * Umax * x[1] * (H - x[1]) / H**2, np.zeros(x.shape[1])])
+    return u
+
+
+def schaefer_turek_2d1(mesh_opts: CylinderMesh | None = None, comm=MPI.COMM_WORLD) -> dict:
+    """Steady 2D-1 (Re 20): cD, cL, delta_p and the relative errors to the reference values."""
+    ref = benchmarks()["schaefer_turek_1996"]
+    setup, case = ref["setup"], ref["2D-1"]
+    mesh_opts = mesh_opts or CylinderMesh()
+    t0 = time.perf_counter()
+    data = cylinder_channel(mesh_opts, comm)
+    flow = IncompressibleFlow(
+        data.mesh, data.facet_tags, setup["nu"],
+        [Inlet(INLET, _parabolic(case["Umax"])), Wall(WALLS), Wall(CYLINDER), Outlet(OUTLET)],
+        FlowSettings(cfl_initial=1e3))
+    report = flow.solve_steady()
+    res = _cylinder_quantities(flow, case["Umean"], setup["diameter_m"])
+    res.update(converged=report.converged, iterations=report.iterations,
+               num_dofs=flow.num_dofs(), num_cells=data.mesh.topology.index_map(2).size_global,
+               h_m=mesh_opts.h_m, h_cyl_m=mesh_opts.h_cyl_m, geometry_order=mesh_opts.order,
+               wall_time_s=time.perf_counter() - t0)
+    for key in ("cD", "cL", "delta_p"):
+        res[f"{key}_ref"] = case[key]
+        res[f"{key}_rel_error"] = res[key] / case[key] - 1.0
+    return res
+
+
+def _cylinder_quantities(flow: IncompressibleFlow, Umean: float, D: float) -> dict:
+    f = flow.forces(CYLINDER)
+    scale = 2.0 / (Umean**2 * D)
+    p = evaluate(flow.pressure(), np.array([[0.15, 0.2], [0.25, 0.2]]))[:, 0]
+    return {"cD": f["Fx"] * scale, "cL": f["Fy"] * scale, "delta_p": p[0] - p[1],
+            "cD_pressure": f["Fx_pressure"] * scale, "cL_pressure": f["Fy_pressure"] * scale}
+
+
+def schaefer_turek_2d2(mesh_opts: CylinderMesh | None = None, dt_s: float = 0.005,
+                       t_end_s: float = 8.0, comm=MPI.COMM_WORLD) -> dict:
+    """Unsteady 2D-2 (Re 100, BDF2): Strouhal number from the lift signal of the last cycles.
+
+    The flow starts from the steady Stokes-like solution at a quarter of the inflow (which is
+    unstable at Re 100); the shedding saturates after about 4 s. St = f D / U_mean with f from
+    the zero up-crossings of cL over the second half of the run.
+    """
+    ref = benchmarks()["schaefer_turek_1996"]
+    setup, case = ref["setup"], ref["2D-2"]
+    mesh_opts = mesh_opts or CylinderMesh()
+    t0 = time.perf_counter()
+    data = cylinder_channel(mesh_opts, comm)
+    inflow = Inlet(INLET, _parabolic(case["Umax"]))
+    flow = IncompressibleFlow(
+        data.mesh, data.facet_tags, setup["nu"],
+        [inflow, Wall(WALLS), Wall(CYLINDER), Outlet(OUTLET)], FlowSettings())
+    flow.start_unsteady()
+    times, cD, cL, dp = [], [], [], []
+    n_steps = int(round(t_end_s / dt_s))
+    for step in range(1, n_steps + 1):
+        flow.advance(dt_s)
+        q = _cylinder_quantities(flow, case["Umean"], setup["diameter_m"])
+        times.append(flow.time)
+        cD.append(q["cD"])
+        cL.append(q["cL"])
+        dp.append(q["delta_p"])
+        if step % 50 == 0:
+            log.info("2D-2 t = %.3f s: cD %.4f, cL %+.4f", flow.time, q["cD"], q["cL"])
+    times, cL_a, cD_a = np.array(times), np.array(cL), np.array(cD)
+    late = times > 0.5 * t_end_s
+    St = strouhal(times[late], cL_a[late], setup["diameter_m"], case["Umean"])
+    return {"St": St, "St_range": case["St_range"], "cD_max": float(cD_a[late].max()),
+            "cL_max": float(cL_a[late].max()), "num_dofs": flow.num_dofs(),
+            "dt_s": dt_s, "t_end_s": t_end_s, "wall_time_s": time.perf_counter() - t0,
+            "history": {"t": times.tolist(), "cD": cD, "cL": cL, "delta_p": dp}}
+
+
+def strouhal(t: np.ndarray, signal: np.ndarray, D: float, U: float) -> float:
+    """St = f D / U from the mean period between zero up-crossings of signal - mean."""
+    s = signal - 0.5 * (signal.max() + signal.min())
+    idx = np.nonzero((s[:-1] < 0) & (s[1:] >= 0))[0]
+    if len(idx) < 2:
+        return float("nan")
+    crossings = t[idx] - s[idx] * (t[idx + 1] - t[idx]) / (s[idx + 1] - s[idx])
+    period = np.diff(crossings).mean()
+    return float(D / (period * U))

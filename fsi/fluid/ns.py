@@ -1,0 +1,623 @@
+r"""Stabilised incompressible Navier-Stokes on a moving (ALE) mesh, laminar or RANS.
+
+Taylor-Hood P2-P1 (inf-sup stable, so no pressure stabilisation) with SUPG on the momentum
+equation and grad-div (LSIC). With the convecting velocity :math:`\mathbf c = \mathbf u -
+\mathbf w` (:math:`\mathbf w` the mesh velocity), :math:`\nu_e = \nu + \nu_t`, and the time
+derivative :math:`\delta_t\mathbf u = (\alpha_0\mathbf u - \alpha_1\mathbf u^n -
+\alpha_2\mathbf u^{n-1})/\Delta t` (BDF1/BDF2, or a local pseudo time step for steady solves):
+
+.. math::
+    R(\mathbf u, p; \mathbf v, q) = \int_\Omega \Big[\delta_t\mathbf u\cdot\mathbf v
+        + (\nabla\mathbf u\,\mathbf c)\cdot\mathbf v
+        + 2\nu_e\,\boldsymbol\varepsilon(\mathbf u):\boldsymbol\varepsilon(\mathbf v)
+        - p\,\nabla\cdot\mathbf v + q\,\nabla\cdot\mathbf u - \mathbf f\cdot\mathbf v\Big]
+        \mathrm d\Omega
+      + \sum_K\int_K \tau_M\,\mathbf r_M\cdot(\nabla\mathbf v\,\mathbf c)
+        + \tau_C\,(\nabla\cdot\mathbf u)(\nabla\cdot\mathbf v)\,\mathrm d\Omega
+      - \int_{\Gamma_o} \tfrac{\beta}{2}\min(\mathbf c\cdot\mathbf n, 0)\,
+        \mathbf u\cdot\mathbf v\,\mathrm d\Gamma
+      - \int_{\Gamma_N} \mathbf h\cdot\mathbf v\,\mathrm d\Gamma,
+
+with the strong residual :math:`\mathbf r_M = \delta_t\mathbf u + \nabla\mathbf u\,\mathbf c +
+\nabla p - \nabla\cdot(2\nu_e\boldsymbol\varepsilon(\mathbf u)) - \mathbf f` and the metric
+:math:`G = 4J^{-T}J^{-1}` of dolfinx's [0, 1] reference cell:
+
+.. math::
+    \tau_M = \big(4/\Delta t^2 + \mathbf c\cdot G\mathbf c + C_I\nu_e^2\,G:G\big)^{-1/2},
+    \qquad \tau_C = \frac{c_C}{\tau_M\,\mathrm{tr}\,G}.
+
+Pressure is kinematic (p / rho) and rho = 1: forces are per unit density and span unless a
+density is given to :meth:`IncompressibleFlow.forces`. The outlet term (backflow stabilisation)
+only acts where flow re-enters; elsewhere the outlet is traction-free ("do nothing").
+
+Steady problems are solved by Newton with pseudo-transient continuation: the local pseudo time
+step is :math:`\mathrm{CFL}\cdot\tau_M` of the previous iterate, the CFL number grows
+geometrically, and the converged solution does not depend on it (the steady tau omits the
+time-step term).
+"""
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import basix.ufl
+import dolfinx
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.fem import petsc as fem_petsc
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from fsi.errors import ConvergenceError, ParameterError
+
+log = logging.getLogger("fsi.fluid")
+
+
+@dataclass
+class FlowSettings:
+    """Numerical settings of the flow solver.
+
+    Attributes:
+        degree: velocity degree k >= 2 (pressure k - 1).
+        supg: streamline-upwind/Petrov-Galerkin stabilisation on the momentum equation.
+        C_I: inverse-estimate constant in tau_M (36 for quadratic elements).
+        grad_div: factor c_C of tau_C = c_C / (tau_M tr G); 0 switches grad-div off.
+        backflow_beta: backflow stabilisation factor beta on outlets, in [0, 2].
+        cfl_initial: first pseudo-time CFL number of a steady solve (> 0).
+        cfl_growth: factor applied to the CFL number after each pseudo step (>= 1).
+        cfl_max: largest CFL number; ``math.inf`` gives plain Newton at the end.
+        steady_rtol: steady convergence when the residual fell by this factor.
+        steady_atol: or when its norm is below this.
+        steady_max_it: pseudo time steps of a steady solve.
+        newton_rtol: relative residual tolerance of the Newton loop of a time step.
+        newton_max_it: Newton iterations of a time step.
+        quadrature_degree: quadrature degree of all integrals; 0 means 2 * degree + 1 (exact
+            for the Galerkin convection term on affine cells; the stabilisation terms are not
+            polynomial, and without a fixed degree UFL's estimate makes assembly slow).
+    """
+
+    degree: int = 2
+    supg: bool = True
+    C_I: float = 36.0
+    grad_div: float = 5.0
+    backflow_beta: float = 1.0
+    cfl_initial: float = 5.0
+    cfl_growth: float = 1.5
+    cfl_max: float = math.inf
+    steady_rtol: float = 1e-9
+    steady_atol: float = 1e-12
+    steady_max_it: int = 200
+    newton_rtol: float = 1e-8
+    newton_max_it: int = 15
+    quadrature_degree: int = 0
+
+    def __post_init__(self):
+        checks = {
+            "degree": (self.degree >= 2, ">= 2 (Taylor-Hood)"),
+            "C_I": (self.C_I > 0, "> 0"),
+            "grad_div": (self.grad_div >= 0, ">= 0"),
+            "backflow_beta": (0 <= self.backflow_beta <= 2, "[0, 2]"),
+            "cfl_initial": (self.cfl_initial > 0, "> 0"),
+            "cfl_growth": (self.cfl_growth >= 1, ">= 1"),
+            "cfl_max": (self.cfl_max >= self.cfl_initial, ">= cfl_initial"),
+            "steady_rtol": (0 < self.steady_rtol < 1, "(0, 1)"),
+            "steady_max_it": (self.steady_max_it >= 1, ">= 1"),
+            "newton_rtol": (0 < self.newton_rtol < 1, "(0, 1)"),
+            "newton_max_it": (self.newton_max_it >= 1, ">= 1"),
+        }
+        for name, (ok, allowed) in checks.items():
+            if not ok:
+                raise ParameterError(f"flow.{name}", getattr(self, name), allowed)
+
+
+# -- boundary conditions --------------------------------------------------------------------
+
+VelocityValue = Callable[[np.ndarray], np.ndarray] | np.ndarray | tuple | list
+
+
+@dataclass
+class Inlet:
+    """Prescribed velocity: a constant vector or ``f(x) -> (gdim, n)`` array, m/s."""
+
+    tag: int
+    velocity: VelocityValue
+
+
+@dataclass
+class Wall:
+    """No-slip wall; it moves with the mesh (u = w), so ALE walls need nothing else."""
+
+    tag: int
+
+
+@dataclass
+class Slip:
+    """Symmetry / slip wall aligned with a coordinate axis: u[component] = 0, no shear."""
+
+    tag: int
+    component: int
+
+
+@dataclass
+class Outlet:
+    """Traction-free ("do nothing") outlet with backflow stabilisation."""
+
+    tag: int
+
+
+@dataclass
+class Farfield:
+    """Freestream boundary: Dirichlet where the flow ``velocity(x)`` enters, outlet elsewhere.
+
+    ``velocity`` is a callable ``f(x) -> (gdim, n)``; it may change between solves (e.g. a
+    point-vortex correction), call :meth:`IncompressibleFlow.update_boundary_values`.
+    """
+
+    tag: int
+    velocity: Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class Traction:
+    """Prescribed traction h = sigma n (per unit density): constant or UFL expression."""
+
+    tag: int
+    value: object
+
+
+@dataclass
+class StepReport:
+    """What one steady or time-step solve did."""
+
+    converged: bool
+    iterations: int
+    residual: float
+    wall_time_s: float
+    history: list = field(default_factory=list)
+
+
+def _as_callable(value: VelocityValue, gdim: int):
+    if callable(value):
+        return value
+    vec = np.asarray(value, dtype=float).reshape(gdim, 1)
+    return lambda x: np.broadcast_to(vec, (gdim, x.shape[1])).copy()
+
+
+class IncompressibleFlow:
+    """Stabilised Navier-Stokes (P2-P1) on ``mesh`` with the given boundary conditions.
+
+    Args:
+        mesh: the fluid mesh (it may move: set ``mesh.geometry.x`` and :attr:`mesh_velocity`).
+        facet_tags: facet markers used by the boundary conditions.
+        nu: kinematic viscosity [m^2/s].
+        boundaries: list of :class:`Inlet`, :class:`Wall`, :class:`Slip`, :class:`Outlet`,
+            :class:`Farfield`, :class:`Traction`.
+        settings: numerical settings.
+        body_force: optional UFL vector f [m/s^2] (a function of ``ufl.SpatialCoordinate``).
+        turbulence: optional RANS model solver (see :mod:`fsi.fluid.rans`) providing ``nu_t``
+            and a ``step(flow)`` called after every nonlinear iteration.
+        prefix: PETSc options prefix.
+    """
+
+    def __init__(self, mesh, facet_tags, nu: float, boundaries: list, settings=None,
+                 body_force=None, turbulence=None, prefix: str = "fsi_fluid_"):
+        if not nu > 0:
+            raise ParameterError("nu", nu, "> 0 m^2/s")
+        self.mesh, self.facet_tags, self.nu = mesh, facet_tags, float(nu)
+        self.settings = s = settings or FlowSettings()
+        self.boundaries = list(boundaries)
+        self.turbulence = turbulence
+        gdim = mesh.geometry.dim
+        self.gdim = gdim
+        cell = mesh.basix_cell()
+        P2 = basix.ufl.element("Lagrange", cell, s.degree, shape=(gdim,))
+        P1 = basix.ufl.element("Lagrange", cell, s.degree - 1)
+        self.W = fem.functionspace(mesh, basix.ufl.mixed_element([P2, P1]))
+        self.V, self._V_to_W = self.W.sub(0).collapse()
+        self.Q, self._Q_to_W = self.W.sub(1).collapse()
+        self.w = fem.Function(self.W, name="state")
+        self.w_n = fem.Function(self.W)
+        self.w_nn = fem.Function(self.W)
+        self.mesh_velocity = fem.Function(
+            fem.functionspace(mesh, ("Lagrange", 1, (gdim,))), name="mesh_velocity")
+        if turbulence is not None:
+            turbulence.prepare([b.tag for b in self.boundaries if isinstance(b, Wall)])
+        self.nu_t = turbulence.nu_t if turbulence is not None else None
+        # time discretisation: delta_t u = (a0 u - a1 u^n - a2 u^{n-1}) * inv_dt
+        self._a = [fem.Constant(mesh, PETSc.ScalarType(c)) for c in (1.0, 1.0, 0.0)]
+        self._inv_dt = fem.Constant(mesh, PETSc.ScalarType(0.0))  # physical 1/dt
+        self._inv_cfl = fem.Constant(mesh, PETSc.ScalarType(0.0))  # pseudo 1/CFL
+        self._body_force = body_force
+        self._build_bcs()
+        self._build_forms()
+        self._setup_linear_solver(prefix)
+        if turbulence is not None:
+            turbulence.attach(self)
+        self.time = 0.0
+        self._steps_taken = 0
+
+    # -- set-up ---------------------------------------------------------------------------
+
+    def _facets(self, tag):
+        return self.facet_tags.find(tag)
+
+    def _build_bcs(self):
+        fdim = self.mesh.topology.dim - 1
+        self.mesh.topology.create_connectivity(fdim, self.mesh.topology.dim)
+        self._bcs, self._bc_updates = [], []
+        self._outlet_tags, self._traction = [], []
+        self._wall_tags = []
+        for b in self.boundaries:
+            if isinstance(b, Inlet):
+                g = fem.Function(self.V)
+                f = _as_callable(b.velocity, self.gdim)
+                self._bc_updates.append(lambda g=g, f=f: g.interpolate(f))
+                dofs = fem.locate_dofs_topological((self.W.sub(0), self.V), fdim,
+                                                   self._facets(b.tag))
+                self._bcs.append(fem.dirichletbc(g, dofs, self.W.sub(0)))
+            elif isinstance(b, Wall):
+                g = fem.Function(self.V)
+                self._bc_updates.append(lambda g=g: g.interpolate(self.mesh_velocity))
+                dofs = fem.locate_dofs_topological((self.W.sub(0), self.V), fdim,
+                                                   self._facets(b.tag))
+                self._bcs.append(fem.dirichletbc(g, dofs, self.W.sub(0)))
+                self._wall_tags.append(b.tag)
+            elif isinstance(b, Slip):
+                if not 0 <= b.component < self.gdim:
+                    raise ParameterError("Slip.component", b.component, f"0..{self.gdim - 1}")
+                Vi, _ = self.W.sub(0).sub(b.component).collapse()
+                g = fem.Function(Vi)
+                dofs = fem.locate_dofs_topological((self.W.sub(0).sub(b.component), Vi), fdim,
+                                                   self._facets(b.tag))
+                self._bcs.append(fem.dirichletbc(g, dofs, self.W.sub(0).sub(b.component)))
+            elif isinstance(b, Outlet):
+                self._outlet_tags.append(b.tag)
+            elif isinstance(b, Farfield):
+                self._outlet_tags.append(b.tag)
+                g = fem.Function(self.V)
+                self._bc_updates.append(lambda g=g, b=b: g.interpolate(b.velocity))
+                facets = self._facets(b.tag)
+                dofs = fem.locate_dofs_topological((self.W.sub(0), self.V), fdim, facets)
+                self._farfield = (b, g, dofs)
+                self._bcs.append(self._farfield_bc())
+            elif isinstance(b, Traction):
+                self._traction.append(b)
+            else:
+                raise ParameterError("boundaries", type(b).__name__,
+                                     "Inlet, Wall, Slip, Outlet, Farfield, Traction")
+        self.update_boundary_values()
+
+    def _farfield_bc(self):
+        """Dirichlet on the farfield dofs where the freestream enters (u . x_outward < 0)."""
+        b, g, (dofs_W, dofs_V) = self._farfield
+        x = self.V.tabulate_dof_coordinates()[dofs_V, : self.gdim]
+        u = b.velocity(x.T).T
+        # the farfield is centred on the body: the outward normal is parallel to x - centre
+        centre = self._farfield_centre()
+        inflow = np.einsum("ij,ij->i", u, x - centre) < 0
+        return fem.dirichletbc(g, [dofs_W[inflow], dofs_V[inflow]], self.W.sub(0))
+
+    def _farfield_centre(self):
+        b = self._farfield[0]
+        x = self.mesh.geometry.x[:, : self.gdim]
+        facets = self._facets(b.tag)
+        nodes = dolfinx.mesh.entities_to_geometry(self.mesh, self.mesh.topology.dim - 1, facets)
+        local = x[nodes.ravel()] if len(facets) else np.zeros((0, self.gdim))
+        lo = self.mesh.comm.allreduce(local.min(axis=0) if len(local) else
+                                      np.full(self.gdim, np.inf), op=MPI.MIN)
+        hi = self.mesh.comm.allreduce(local.max(axis=0) if len(local) else
+                                      np.full(self.gdim, -np.inf), op=MPI.MAX)
+        return 0.5 * (lo + hi)
+
+    def update_boundary_values(self):
+        """Re-evaluate all prescribed velocities (after a change of inflow or mesh motion)."""
+        for update in self._bc_updates:
+            update()
+
+    def _build_forms(self):
+        s, mesh = self.settings, self.mesh
+        u, p = ufl.split(self.w)
+        v, q = ufl.TestFunctions(self.W)
+        u_n, _ = ufl.split(self.w_n)
+        u_nn, _ = ufl.split(self.w_nn)
+        a0, a1, a2 = self._a
+        nu_e = self.nu + (self.nu_t if self.nu_t is not None else 0.0)
+        c = u - self.mesh_velocity
+        f = self._body_force if self._body_force is not None else ufl.zero(self.gdim)
+
+        def eps(a):
+            return ufl.sym(ufl.grad(a))
+
+        K = ufl.JacobianInverse(mesh)
+        G = 4.0 * K.T * K
+        self._G = G
+
+        def tau_m(conv, unsteady):
+            t = ufl.dot(conv, G * conv) + s.C_I * nu_e**2 * ufl.inner(G, G)
+            if unsteady:
+                t = t + 4.0 * self._inv_dt**2
+            return 1.0 / ufl.sqrt(t)
+
+        # pseudo time step CFL * tau_M(u^n) (steady) or the physical step (unsteady)
+        c_n = u_n - self.mesh_velocity
+        inv_dt = self._inv_dt + self._inv_cfl / tau_m(c_n, unsteady=False)
+        self._inv_dt_expr = inv_dt
+        dudt = (a0 * u - a1 * u_n - a2 * u_nn) * inv_dt
+        qdeg = s.quadrature_degree or 2 * s.degree + 1
+        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": qdeg})
+        ds = ufl.Measure("ds", domain=mesh, subdomain_data=self.facet_tags,
+                         metadata={"quadrature_degree": qdeg})
+        n = ufl.FacetNormal(mesh)
+        F = (ufl.inner(dudt + ufl.grad(u) * c - f, v) + 2 * nu_e * ufl.inner(eps(u), eps(v))
+             - p * ufl.div(v) + q * ufl.div(u)) * dx
+        tauM = tau_m(c, unsteady=True)
+        if s.supg:
+            r_m = dudt + ufl.grad(u) * c + ufl.grad(p) - ufl.div(2 * nu_e * eps(u)) - f
+            F += tauM * ufl.inner(r_m, ufl.grad(v) * c) * dx
+        if s.grad_div > 0:
+            tauC = s.grad_div / (tauM * ufl.tr(G))
+            F += tauC * ufl.div(u) * ufl.div(v) * dx
+        if s.backflow_beta > 0:
+            for tag in self._outlet_tags:
+                cn = ufl.dot(c, n)
+                F -= 0.5 * s.backflow_beta * 0.5 * (cn - abs(cn)) * ufl.inner(u, v) * ds(tag)
+        for t in self._traction:
+            F -= ufl.inner(t.value, v) * ds(t.tag)
+        self._F_ufl = F
+        self.F = fem.form(F)
+        self.J = fem.form(ufl.derivative(F, self.w))
+        # pressure force on walls (for the pressure/viscous split of the reaction force)
+        self._ds = ds
+        self._n = n
+
+    def _setup_linear_solver(self, prefix):
+        self.A = fem_petsc.create_matrix(self.J)
+        self.b = fem_petsc.create_vector(self.W)
+        self.dw = fem_petsc.create_vector(self.W)
+        ksp = PETSc.KSP().create(self.mesh.comm)
+        ksp.setOptionsPrefix(prefix)
+        ksp.setOperators(self.A)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        pc.setType("lu")
+        pc.setFactorSolverType("mumps")
+        ksp.setFromOptions()
+        self.ksp = ksp
+
+    # -- nonlinear iteration --------------------------------------------------------------
+
+    def _residual(self) -> float:
+        """Assemble the residual (Dirichlet rows: u - g) into ``self.b``; return its norm."""
+        x = self.w.x.petsc_vec
+        with self.b.localForm() as b_local:
+            b_local.set(0.0)
+        fem_petsc.assemble_vector(self.b, self.F)
+        fem_petsc.apply_lifting(self.b, [self.J], bcs=[self._bcs], x0=[x], alpha=-1.0)
+        self.b.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
+        fem_petsc.set_bc(self.b, self._bcs, x0=x, alpha=-1.0)
+        return self.b.norm()
+
+    def _newton_update(self, relax: float = 1.0):
+        """One Newton correction from the residual in ``self.b``."""
+        self.A.zeroEntries()
+        fem_petsc.assemble_matrix(self.A, self.J, bcs=self._bcs, diag=1.0)
+        self.A.assemble()
+        self.ksp.solve(self.b, self.dw)
+        reason = self.ksp.getConvergedReason()
+        if reason < 0:
+            raise ConvergenceError(f"flow: linear solve failed (KSP reason {reason})")
+        self.w.x.petsc_vec.axpy(-relax, self.dw)
+        self.w.x.scatter_forward()
+
+    def _check_finite(self, value, where):
+        if not np.isfinite(value):
+            raise ConvergenceError(f"flow: residual is not finite at {where}")
+
+    def solve_steady(self, monitor: Callable[[], float] | None = None,
+                     monitor_tol: float | None = None) -> StepReport:
+        """Steady state by pseudo-transient Newton (with the RANS model if there is one).
+
+        Converged when the residual fell by ``steady_rtol`` (or below ``steady_atol``) and
+        the turbulence model reports convergence, or, if ``monitor`` and ``monitor_tol`` are
+        given, when the monitored quantity (e.g. the lift coefficient) changed by less than
+        ``monitor_tol`` in each of the last three iterations.
+
+        Raises:
+            ConvergenceError: on a non-finite residual; the state before the failing step is
+                restored. Not reaching the tolerance is reported (``converged = False``), not
+                raised.
+        """
+        s = self.settings
+        t0 = time.perf_counter()
+        self._set_time_scheme(steady=True)
+        cfl = s.cfl_initial
+        r0 = None
+        history = []
+        saved = self.w.x.array.copy()
+        for it in range(1, s.steady_max_it + 1):
+            self.w_n.x.array[:] = self.w.x.array
+            self._inv_cfl.value = 0.0 if math.isinf(cfl) else 1.0 / cfl
+            r = self._residual()
+            try:
+                self._check_finite(r, f"pseudo step {it}")
+            except ConvergenceError:
+                self.w.x.array[:] = saved
+                raise
+            # the residual of the steady equations (pseudo term vanishes at u = u^n)
+            r0 = r if r0 is None else r0
+            turb = ""
+            if self.turbulence is not None:
+                turb = self.turbulence.residual_summary()
+            value = monitor() if monitor is not None else None
+            history.append({"iteration": it, "residual": r, "cfl": cfl,
+                            **({"monitor": value} if value is not None else {})})
+            log.debug("flow pseudo step %d: |R| = %.3e (rel %.2e), CFL %.3g %s%s", it, r,
+                      r / r0 if r0 > 0 else 0.0, cfl, turb,
+                      f" monitor {value:.6g}" if value is not None else "")
+            converged = (r <= s.steady_rtol * r0 or r <= s.steady_atol)
+            if self.turbulence is not None:
+                converged = converged and self.turbulence.converged()
+            if monitor_tol is not None and len(history) >= 4:
+                last = [h["monitor"] for h in history[-4:]]
+                converged = converged or bool(np.all(np.abs(np.diff(last)) < monitor_tol))
+            if converged and it > 1:
+                break
+            saved = self.w.x.array.copy()
+            self._newton_update()
+            if self.turbulence is not None:
+                self.turbulence.step(self, cfl)
+            cfl = min(cfl * s.cfl_growth, s.cfl_max)
+        else:
+            converged = False
+        wall = time.perf_counter() - t0
+        log.info("flow steady: %s after %d iterations, |R| = %.3e (%.1f s)",
+                 "converged" if converged else "NOT converged", it, r, wall)
+        return StepReport(converged, it, r, wall, history)
+
+    def _set_time_scheme(self, steady: bool, dt: float = 0.0, bdf2: bool = False):
+        if steady:
+            coeffs, self._inv_dt.value = (1.0, 1.0, 0.0), 0.0
+        else:
+            coeffs = (1.5, 2.0, -0.5) if bdf2 else (1.0, 1.0, 0.0)
+            self._inv_dt.value = 1.0 / dt
+            self._inv_cfl.value = 0.0
+        for c, v in zip(self._a, coeffs, strict=True):
+            c.value = v
+
+    def advance(self, dt: float) -> StepReport:
+        """One time step of length ``dt`` [s] (BDF2 after the first step, which is BDF1).
+
+        The boundary values are re-evaluated at the new time first if they are time
+        dependent: update the callables and call :meth:`update_boundary_values` before.
+
+        Raises:
+            ConvergenceError: if Newton does not converge; the state is left at the last step.
+        """
+        if not dt > 0:
+            raise ParameterError("dt", dt, "> 0 s")
+        s = self.settings
+        t0 = time.perf_counter()
+        self._set_time_scheme(steady=False, dt=dt, bdf2=self._steps_taken > 0)
+        saved = self.w.x.array.copy()
+        r0, history = None, []
+        for it in range(1, s.newton_max_it + 1):
+            r = self._residual()
+            r0 = r if r0 is None else r0
+            history.append(r)
+            log.debug("flow t = %.5g Newton %d: |R| = %.3e", self.time + dt, it, r)
+            if not np.isfinite(r):
+                break
+            if it > 1 and (r <= s.newton_rtol * max(r0, 1e-300) or r < 1e-13):
+                break
+            self._newton_update()
+        converged = bool(np.isfinite(r) and (r <= s.newton_rtol * r0 or r < 1e-13))
+        if not converged:
+            self.w.x.array[:] = saved
+            raise ConvergenceError(
+                f"flow: Newton did not converge in the step to t = {self.time + dt:.6g} s "
+                f"(|R| {history[0]:.3e} -> {history[-1]:.3e}); state kept at t = {self.time:.6g}")
+        self.w_nn.x.array[:] = self.w_n.x.array
+        self.w_n.x.array[:] = self.w.x.array
+        self.time += dt
+        self._steps_taken += 1
+        return StepReport(True, it, r, time.perf_counter() - t0, history)
+
+    def start_unsteady(self):
+        """Use the current state as the initial condition of a time integration."""
+        self.w_n.x.array[:] = self.w.x.array
+        self.w_nn.x.array[:] = self.w.x.array
+        self._steps_taken = 0
+
+    # -- output ---------------------------------------------------------------------------
+
+    def velocity(self) -> fem.Function:
+        """The velocity as a Function of the (collapsed) velocity space."""
+        u = fem.Function(self.V, name="velocity")
+        u.x.array[:] = self.w.x.array[self._V_to_W]
+        return u
+
+    def pressure(self) -> fem.Function:
+        """The kinematic pressure p / rho as a Function of the pressure space."""
+        p = fem.Function(self.Q, name="pressure")
+        p.x.array[:] = self.w.x.array[self._Q_to_W]
+        return p
+
+    def num_dofs(self) -> int:
+        im = self.W.dofmap.index_map
+        return im.size_global * self.W.dofmap.index_map_bs
+
+    def forces(self, tag: int, moment_point=(0.0, 0.0), rho: float = 1.0) -> dict:
+        """Force and moment the fluid exerts on the boundary ``tag`` (per unit span in 2D).
+
+        The total force is the reaction of the discrete momentum equation at the velocity
+        dofs of the boundary (consistent, accurate on boundary-layer meshes); its pressure part
+        is the surface integral of -p n, the viscous part the difference. The moment is about
+        ``moment_point``, positive counter-clockwise (nose-up for a wing in +x flow).
+
+        Returns:
+            dict with Fx, Fy, Mz (total), Fx_pressure, Fy_pressure, Mz_pressure [N/m for
+            rho in kg/m^3].
+        """
+        self._residual_raw()
+        fdim = self.mesh.topology.dim - 1
+        facets = self._facets(tag)
+        x0 = np.asarray(moment_point, dtype=float)
+        b = self.b.array_r
+        F = np.zeros(self.gdim)
+        M = 0.0
+        nown = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+        xs = []
+        for i in range(self.gdim):
+            Vi, map_i = self.W.sub(0).sub(i).collapse()
+            dofs = fem.locate_dofs_topological((self.W.sub(0).sub(i), Vi), fdim, facets)
+            dW, dV = dofs
+            own = dW < nown
+            dW, dV = dW[own], dV[own]
+            react = -b[dW]
+            F[i] = react.sum()
+            xs.append((Vi.tabulate_dof_coordinates()[dV, :2] - x0, react))
+        if self.gdim == 2:
+            (rx, fx), (ry, fy) = xs
+            M = -np.sum(rx[:, 1] * fx) + np.sum(ry[:, 0] * fy)
+        comm = self.mesh.comm
+        F = comm.allreduce(F, op=MPI.SUM) * rho
+        M = comm.allreduce(M, op=MPI.SUM) * rho
+        # pressure part: the fluid's outward normal n points into the body
+        _, p = ufl.split(self.w)
+        ds = self._ds(tag)
+        x = ufl.SpatialCoordinate(self.mesh)
+        Fp = [comm.allreduce(fem.assemble_scalar(fem.form(p * self._n[i] * ds)), op=MPI.SUM)
+              for i in range(self.gdim)]
+        r = x - ufl.as_vector(x0[: self.gdim])
+        Mp = 0.0
+        if self.gdim == 2:
+            Mp = comm.allreduce(fem.assemble_scalar(fem.form(
+                p * (r[0] * self._n[1] - r[1] * self._n[0]) * ds)), op=MPI.SUM)
+        out = {"Fx": F[0], "Fy": F[1], "Mz": M,
+               "Fx_pressure": rho * Fp[0], "Fy_pressure": rho * Fp[1], "Mz_pressure": rho * Mp}
+        return out
+
+    def _residual_raw(self):
+        """The residual without boundary conditions in ``self.b`` (for reactions)."""
+        with self.b.localForm() as b_local:
+            b_local.set(0.0)
+        fem_petsc.assemble_vector(self.b, self.F)
+        self.b.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
+
+    def save_state(self):
+        """Remember the current state (restored by :meth:`restore_state`)."""
+        self._saved = (self.w.x.array.copy(), self.w_n.x.array.copy(),
+                       self.w_nn.x.array.copy(), self.time, self._steps_taken)
+        if self.turbulence is not None:
+            self.turbulence.save_state()
+
+    def restore_state(self):
+        w, wn, wnn, self.time, self._steps_taken = self._saved
+        self.w.x.array[:] = w
+        self.w_n.x.array[:] = wn
+        self.w_nn.x.array[:] = wnn
+        if self.turbulence is not None:
+            self.turbulence.restore_state()

@@ -1,0 +1,89 @@
+"""Laminar flow solver: convergence rates, Schaefer-Turek benchmarks, wall distance, CLI."""
+
+import json
+import subprocess
+import sys
+
+import dolfinx
+import numpy as np
+import pytest
+from dolfinx import fem
+from mpi4py import MPI
+
+from fsi.errors import ParameterError
+from fsi.fluid.benchmarks import CylinderMesh, manufactured, schaefer_turek_2d1, schaefer_turek_2d2
+from fsi.fluid.ns import FlowSettings
+from fsi.fluid.walldistance import distance_to_segments, wall_distance
+
+
+def _rates(errors):
+    e = np.asarray(errors)
+    return np.log2(e[:-1] / e[1:])
+
+
+def test_manufactured_solution_rates():
+    """Taylor-Hood P2-P1 with SUPG/grad-div at Re 100: velocity L2 3, H1 2, pressure L2 2."""
+    runs = [manufactured(n, comm=MPI.COMM_SELF) for n in (8, 16, 32)]
+    assert all(r["converged"] for r in runs)
+    assert _rates([r["u_L2"] for r in runs]).min() > 2.8
+    assert _rates([r["u_H1"] for r in runs]).min() > 1.9
+    assert _rates([r["p_L2"] for r in runs]).min() > 1.9
+
+
+def test_schaefer_turek_2d1():
+    """cD within 0.5 %, cL within 5 %, delta_p within 1 % (default mesh, 41k dofs)."""
+    r = schaefer_turek_2d1(CylinderMesh(0.02, 0.004), comm=MPI.COMM_SELF)
+    assert r["converged"]
+    assert abs(r["cD_rel_error"]) < 0.005
+    assert abs(r["cL_rel_error"]) < 0.05
+    assert abs(r["delta_p_rel_error"]) < 0.01
+
+
+@pytest.mark.slow
+def test_schaefer_turek_2d2_strouhal():
+    """Re 100 vortex shedding (coarse mesh, dt 0.01 s): St in [0.295, 0.305]."""
+    r = schaefer_turek_2d2(CylinderMesh(0.04, 0.008), dt_s=0.01, t_end_s=8.0,
+                           comm=MPI.COMM_SELF)
+    assert r["St_range"][0] <= r["St"] <= r["St_range"][1], r["St"]
+
+
+def test_wall_distance_circle_and_plate():
+    """Exact distance: to a circle of radius 0.5 (P2 chords) and to a flat plate."""
+    mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [np.array([-1.0, -1.0]),
+                                                         np.array([1.0, 1.0])], [20, 20])
+    V = fem.functionspace(mesh, ("Lagrange", 1))
+    fdim = 1
+    mesh.topology.create_connectivity(fdim, 2)
+    bottom = dolfinx.mesh.locate_entities_boundary(mesh, fdim, lambda x: np.isclose(x[1], -1))
+    tags = dolfinx.mesh.meshtags(mesh, fdim, np.sort(bottom), np.full(len(bottom), 7, np.int32))
+    d = wall_distance(V, tags, [7])
+    x = V.tabulate_dof_coordinates()
+    assert np.allclose(d.x.array, x[:, 1] + 1.0, atol=1e-13)
+    # circle: 400 chords, error below the chord sagitta r (1 - cos(pi / 400))
+    t = np.linspace(0, 2 * np.pi, 401)
+    ring = np.column_stack([0.5 * np.cos(t), 0.5 * np.sin(t)])
+    segments = np.stack([ring[:-1], ring[1:]], axis=1)
+    pts = np.random.default_rng(1).uniform(-1, 1, (500, 2))
+    exact = np.abs(np.linalg.norm(pts, axis=1) - 0.5)
+    assert np.abs(distance_to_segments(pts, segments) - exact).max() < 0.5 * (
+        1 - np.cos(np.pi / 400)) + 1e-12
+
+
+def test_flow_settings_are_checked():
+    with pytest.raises(ParameterError, match="flow.cfl_growth"):
+        FlowSettings(cfl_growth=0.5)
+    with pytest.raises(ParameterError, match="mesh.h_m"):
+        CylinderMesh(h_m=0.001, h_cyl_m=0.004)
+
+
+def test_bench_cli(tmp_path):
+    """`fsi bench schaefer-turek 2d-1` writes result.json; a bad option exits with 2."""
+    cmd = [sys.executable, "-m", "fsi.cli", "bench", "schaefer-turek"]
+    ok = subprocess.run(cmd + ["2d-1", "--mesh", "coarse", "--out", str(tmp_path), "-q"],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    res = json.loads((tmp_path / "result.json").read_text())
+    assert abs(res["cD_rel_error"]) < 0.005 and res["num_dofs"] > 0
+    bad = subprocess.run(cmd + ["2d-2", "--dt", "0.5", "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--dt" in bad.stderr and "Traceback" not in bad.stderr
