@@ -26,7 +26,8 @@ def evaluate(function: fem.Function, points: np.ndarray) -> np.ndarray:
     for i in range(len(pts)):
         cells = colliding.links(i)
         if len(cells):
-            local[i] = function.eval(pts[i], cells[:1])
+            cell = _most_inside(mesh, cells, pts[i]) if len(cells) > 1 else cells[0]
+            local[i] = function.eval(pts[i], np.array([cell], dtype=np.int32))
             found[i] = comm.rank
     owner = np.empty_like(found)
     comm.Allreduce(found, owner, op=MPI.MIN)
@@ -35,6 +36,32 @@ def evaluate(function: fem.Function, points: np.ndarray) -> np.ndarray:
     comm.Allreduce(local, values, op=MPI.SUM)
     values[owner == comm.size] = np.nan
     return values
+
+
+def _most_inside(mesh, cells: np.ndarray, point: np.ndarray) -> int:
+    """The candidate cell that contains ``point`` best (largest smallest barycentric weight).
+
+    The collision search accepts cells within a tolerance, which on boundary-layer cells
+    (heights of 1e-6 m) can be a neighbour: evaluating there would extrapolate. Uses the
+    cell vertices (exact for affine simplices, a good choice for curved ones).
+    """
+    tdim = mesh.topology.dim
+    if mesh.topology.cell_type not in (dolfinx.mesh.CellType.triangle,
+                                       dolfinx.mesh.CellType.tetrahedron):
+        return int(cells[0])
+    gdim = mesh.geometry.dim
+    nodes = mesh.geometry.dofmaps[0][cells][:, : tdim + 1]
+    X = mesh.geometry.x[nodes][:, :, :gdim]  # (nc, tdim + 1, gdim)
+    T = np.transpose(X[:, 1:] - X[:, :1], (0, 2, 1))  # (nc, gdim, tdim)
+    rhs = point[:gdim] - X[:, 0]
+    lam = np.linalg.lstsq if gdim != tdim else None
+    if lam is None:
+        bary = np.linalg.solve(T, rhs[..., None])[..., 0]
+    else:
+        bary = np.array([np.linalg.lstsq(t, r, rcond=None)[0] for t, r in zip(T, rhs,
+                                                                              strict=True)])
+    weights = np.column_stack([1.0 - bary.sum(axis=1), bary])
+    return int(cells[np.argmax(weights.min(axis=1))])
 
 
 def gather_boundary_dofs(u: fem.Function, facets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

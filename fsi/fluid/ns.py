@@ -74,6 +74,8 @@ class FlowSettings:
         steady_max_it: pseudo time steps of a steady solve.
         newton_rtol: relative residual tolerance of the Newton loop of a time step.
         newton_max_it: Newton iterations of a time step.
+        lag_tau: evaluate tau_M with the previous iterate / time level (not differentiated:
+            a more robust, inexact Newton for high-Reynolds starts).
         quadrature_degree: quadrature degree of all integrals; 0 means 2 * degree + 1 (exact
             for the Galerkin convection term on affine cells; the stabilisation terms are not
             polynomial, and without a fixed degree UFL's estimate makes assembly slow).
@@ -93,6 +95,7 @@ class FlowSettings:
     newton_rtol: float = 1e-8
     newton_max_it: int = 15
     quadrature_degree: int = 0
+    lag_tau: bool = False
 
     def __post_init__(self):
         checks = {
@@ -150,7 +153,7 @@ class Outlet:
 
 @dataclass
 class Farfield:
-    """Freestream boundary: Dirichlet where the flow ``velocity(x)`` enters, outlet elsewhere.
+    """Freestream boundary: Dirichlet except on the downstream arc, where it is an outlet.
 
     ``velocity`` is a callable ``f(x) -> (gdim, n)``; it may change between solves (e.g. a
     point-vortex correction), call :meth:`IncompressibleFlow.update_boundary_values`.
@@ -177,6 +180,23 @@ class StepReport:
     residual: float
     wall_time_s: float
     history: list = field(default_factory=list)
+
+
+OUTFLOW_CONE_COS = 0.9
+"""The farfield is a do-nothing outlet where u . n > 0.9 |u| (within 26 deg of the flow)."""
+
+
+def farfield_dirichlet_mask(u: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    """True where a farfield point gets the freestream as a Dirichlet value.
+
+    Everywhere except the downstream arc within 26 degrees of the flow direction: a
+    traction-free condition where the freestream is tangential to the boundary is ill-posed
+    (a laminar trial on a circle diverged with a 60 degree arc), so only the wake leaves
+    freely; Dirichlet on all but that arc changed the drag by 2e-4 relative.
+    """
+    un = np.einsum("ij,ij->i", u, outward)
+    norm = np.linalg.norm(u, axis=1) * np.linalg.norm(outward, axis=1)
+    return un <= OUTFLOW_CONE_COS * norm
 
 
 def _as_callable(value: VelocityValue, gdim: int):
@@ -282,6 +302,7 @@ class IncompressibleFlow:
                 facets = self._facets(b.tag)
                 dofs = fem.locate_dofs_topological((self.W.sub(0), self.V), fdim, facets)
                 self._farfield = (b, g, dofs)
+                self._farfield_index = len(self._bcs)
                 self._bcs.append(self._farfield_bc())
             elif isinstance(b, Traction):
                 self._traction.append(b)
@@ -293,11 +314,11 @@ class IncompressibleFlow:
     def _farfield_bc(self):
         """Dirichlet on the farfield dofs where the freestream enters (u . x_outward < 0)."""
         b, g, (dofs_W, dofs_V) = self._farfield
-        x = self.V.tabulate_dof_coordinates()[dofs_V, : self.gdim]
+        # dofs of a blocked (vector) space are unrolled: node = dof // block size
+        x = self.V.tabulate_dof_coordinates()[dofs_V // self.V.dofmap.index_map_bs, : self.gdim]
         u = b.velocity(x.T).T
         # the farfield is centred on the body: the outward normal is parallel to x - centre
-        centre = self._farfield_centre()
-        inflow = np.einsum("ij,ij->i", u, x - centre) < 0
+        inflow = farfield_dirichlet_mask(u, x - self._farfield_centre())
         return fem.dirichletbc(g, [dofs_W[inflow], dofs_V[inflow]], self.W.sub(0))
 
     def _farfield_centre(self):
@@ -311,6 +332,18 @@ class IncompressibleFlow:
         hi = self.mesh.comm.allreduce(local.max(axis=0) if len(local) else
                                       np.full(self.gdim, -np.inf), op=MPI.MAX)
         return 0.5 * (lo + hi)
+
+    def refresh_farfield(self):
+        """Re-split the farfield into Dirichlet and outflow parts for a new freestream.
+
+        Call it after the freestream direction changed (a new angle of attack); it also
+        re-evaluates all prescribed values.
+        """
+        if hasattr(self, "_farfield"):
+            self._bcs[self._farfield_index] = self._farfield_bc()
+        self.update_boundary_values()
+        if self.turbulence is not None:
+            self.turbulence.refresh_inflow(self)
 
     def update_boundary_values(self):
         """Re-evaluate all prescribed velocities (after a change of inflow or mesh motion)."""
@@ -353,7 +386,7 @@ class IncompressibleFlow:
         n = ufl.FacetNormal(mesh)
         F = (ufl.inner(dudt + ufl.grad(u) * c - f, v) + 2 * nu_e * ufl.inner(eps(u), eps(v))
              - p * ufl.div(v) + q * ufl.div(u)) * dx
-        tauM = tau_m(c, unsteady=True)
+        tauM = tau_m(c_n if s.lag_tau else c, unsteady=True)
         if s.supg:
             r_m = dudt + ufl.grad(u) * c + ufl.grad(p) - ufl.div(2 * nu_e * eps(u)) - f
             F += tauM * ufl.inner(r_m, ufl.grad(v) * c) * dx
