@@ -77,6 +77,18 @@ def _bench(args) -> int:
     return 0 if ok else 3
 
 
+def _polar(args) -> int:
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, parse_aoa, run_polar
+
+    case = PolarCase(profile=args.profile, chord_m=args.chord, speed_m_s=args.speed,
+                     reynolds=args.reynolds or 0.0, nu_m2_s=args.nu, aoa_deg=parse_aoa(args.aoa),
+                     model=args.model, closed_te=args.closed_te, max_iterations=args.max_it)
+    mesh = AirfoilMesh(farfield_chords=args.farfield, surface_cells=args.surface_cells)
+    rows = run_polar(case, args.out, mesh)
+    return 0 if all(r["converged"] for r in rows) else 3
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fsi`` argument parser."""
     parser = _Parser(prog="fsi", description=__doc__)
@@ -92,6 +104,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="results directory")
     _common(p)
     p.set_defaults(run=_solid)
+
+    p = sub.add_parser("polar", help="steady polar of a 2D section (CL, CD, CM against alpha)")
+    p.add_argument("--profile", default="naca0016", help="naca#### or a Selig .dat file")
+    p.add_argument("--chord", type=float, default=0.23, help="chord [m]")
+    p.add_argument("--speed", type=float, default=0.40, help="freestream speed [m/s]")
+    p.add_argument("--reynolds", type=float, help="Reynolds number (overrides --speed)")
+    p.add_argument("--nu", type=float, default=1.0e-6, help="kinematic viscosity [m^2/s]")
+    p.add_argument("--aoa", default="0:4:2", help="angles [deg]: start:stop:step or a,b,c")
+    p.add_argument("--model", default="sst", help="sst or laminar")
+    p.add_argument("--closed-te", action=argparse.BooleanOptionalAction, default=True,
+                   help="sharp trailing edge (default) or the open NACA one")
+    p.add_argument("--farfield", type=float, default=50.0, help="farfield radius [chords], >= 5")
+    p.add_argument("--surface-cells", type=int, default=120, help="cells per surface")
+    p.add_argument("--max-it", type=int, default=300, help="pseudo time steps per angle")
+    p.add_argument("--out", required=True, help="results directory")
+    _common(p)
+    p.set_defaults(run=_polar)
 
     p = sub.add_parser("bench", help="laminar flow benchmarks (Schaefer-Turek 1996)")
     p.add_argument("benchmark", choices=["schaefer-turek"])

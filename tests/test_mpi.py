@@ -30,3 +30,16 @@ def test_laminar_flow_serial_and_parallel_agree():
         results[name] = np.array([r["cD"], r["cL"], r["delta_p"]])
     rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
     assert rel.max() < 1e-6, rel
+
+
+@pytest.mark.mpi
+def test_rans_flow_serial_and_parallel_agree():
+    """SST flat plate, 32 x 24 cells, 30 pseudo steps: cf on 1 and 2 ranks agree to 1e-6."""
+    from fsi.fluid.flatplate import PlateMesh, flat_plate
+
+    results = {}
+    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+        r = flat_plate(PlateMesh(nx_plate=24, nx_up=8, ny=24, y1_m=5e-6), comm=comm, max_it=30)
+        results[name] = np.array(r["profile"]["cf"])
+    rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"]).max()
+    assert rel.max() < 1e-6, rel.max()

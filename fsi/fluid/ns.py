@@ -182,17 +182,18 @@ class StepReport:
     history: list = field(default_factory=list)
 
 
-OUTFLOW_CONE_COS = 0.9
-"""The farfield is a do-nothing outlet where u . n > 0.9 |u| (within 26 deg of the flow)."""
+OUTFLOW_CONE_COS = 0.97
+"""The farfield is a do-nothing outlet where u . n > 0.97 |u| (within 14 deg of the flow)."""
 
 
 def farfield_dirichlet_mask(u: np.ndarray, outward: np.ndarray) -> np.ndarray:
     """True where a farfield point gets the freestream as a Dirichlet value.
 
-    Everywhere except the downstream arc within 26 degrees of the flow direction: a
+    Everywhere except the downstream arc within 14 degrees of the flow direction: a
     traction-free condition where the freestream is tangential to the boundary is ill-posed
-    (a laminar trial on a circle diverged with a 60 degree arc), so only the wake leaves
-    freely; Dirichlet on all but that arc changed the drag by 2e-4 relative.
+    (laminar NACA 0012 trials diverged with a 60 degree arc at Re 200 and with a 26 degree
+    arc at Re 1000), so only the wake leaves freely. At Re 1000 the drag with this arc and
+    with Dirichlet on the whole circle agree to 3e-6.
     """
     un = np.einsum("ij,ij->i", u, outward)
     norm = np.linalg.norm(u, axis=1) * np.linalg.norm(outward, axis=1)
@@ -409,6 +410,7 @@ class IncompressibleFlow:
     def _setup_linear_solver(self, prefix):
         self.A = fem_petsc.create_matrix(self.J)
         self.b = fem_petsc.create_vector(self.W)
+        self._b_raw = fem_petsc.create_vector(self.W)
         self.dw = fem_petsc.create_vector(self.W)
         ksp = PETSc.KSP().create(self.mesh.comm)
         ksp.setOptionsPrefix(prefix)
@@ -598,7 +600,7 @@ class IncompressibleFlow:
         fdim = self.mesh.topology.dim - 1
         facets = self._facets(tag)
         x0 = np.asarray(moment_point, dtype=float)
-        b = self.b.array_r
+        b = self._b_raw.array_r
         F = np.zeros(self.gdim)
         M = 0.0
         nown = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
@@ -634,11 +636,15 @@ class IncompressibleFlow:
         return out
 
     def _residual_raw(self):
-        """The residual without boundary conditions in ``self.b`` (for reactions)."""
-        with self.b.localForm() as b_local:
+        """Assemble the residual without boundary conditions (for reactions).
+
+        It has its own vector: forces are monitored between Newton iterations and must not
+        overwrite the Newton residual.
+        """
+        with self._b_raw.localForm() as b_local:
             b_local.set(0.0)
-        fem_petsc.assemble_vector(self.b, self.F)
-        self.b.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
+        fem_petsc.assemble_vector(self._b_raw, self.F)
+        self._b_raw.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
 
     def save_state(self):
         """Remember the current state (restored by :meth:`restore_state`)."""

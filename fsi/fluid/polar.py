@@ -1,0 +1,230 @@
+"""Steady polars of a 2D section: CL, CD, CM against the angle of attack.
+
+The mesh is built once; the angle of attack rotates the freestream (never the mesh), and each
+point starts from the converged previous one (warm start). Coefficients use the chord c and
+q = rho U^2 / 2; lift is normal to the freestream, drag along it, the pitching moment about the
+quarter chord is positive nose-up.
+"""
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from mpi4py import MPI
+
+from fsi.errors import ConvergenceError, ParameterError
+from fsi.fluid.airfoil import FARFIELD, WALL, AirfoilMesh, airfoil_mesh, profile_from_name
+from fsi.fluid.ns import Farfield, FlowSettings, IncompressibleFlow, Wall
+from fsi.results import write_csv, write_json
+
+log = logging.getLogger("fsi.fluid")
+
+MODELS = ("laminar", "sst")
+COLUMNS = ["alpha_deg", "CL", "CD", "CM", "converged", "iterations", "wall_time_s"]
+
+
+@dataclass
+class PolarCase:
+    """A polar: the section, the flow and the angles.
+
+    Attributes:
+        profile: ``naca####`` or a Selig ``.dat`` file.
+        chord_m: chord [m].
+        speed_m_s: freestream speed [m/s] (ignored if ``reynolds`` is set).
+        reynolds: Re = U c / nu; if > 0 it sets the speed.
+        nu_m2_s: kinematic viscosity [m^2/s] (water at 20 C: 1.0e-6).
+        aoa_deg: angles of attack [deg], each in [-30, 30].
+        model: "laminar" or "sst".
+        closed_te: sharp trailing edge (NACA: a4 = 0.1036).
+        max_iterations: pseudo time steps per angle.
+        cl_tol: convergence when CL changes less than this per iteration (3 in a row).
+        vortex_farfield: add the point vortex of the current lift to the farfield values.
+    """
+
+    profile: str = "naca0016"
+    chord_m: float = 0.23
+    speed_m_s: float = 0.40
+    reynolds: float = 0.0
+    nu_m2_s: float = 1.0e-6
+    aoa_deg: list = field(default_factory=lambda: [0.0, 2.0, 4.0])
+    model: str = "sst"
+    closed_te: bool = True
+    max_iterations: int = 300
+    cl_tol: float = 1e-4
+    vortex_farfield: bool = True
+
+    def __post_init__(self):
+        if not self.chord_m > 0:
+            raise ParameterError("chord_m", self.chord_m, "> 0 m")
+        if not self.nu_m2_s > 0:
+            raise ParameterError("nu_m2_s", self.nu_m2_s, "> 0 m^2/s")
+        if self.reynolds < 0 or (self.reynolds == 0 and not self.speed_m_s > 0):
+            raise ParameterError("reynolds / speed_m_s", (self.reynolds, self.speed_m_s),
+                                 "Reynolds > 0 or speed > 0")
+        if self.model not in MODELS:
+            raise ParameterError("model", self.model, " or ".join(MODELS))
+        if not self.aoa_deg:
+            raise ParameterError("aoa_deg", self.aoa_deg, "at least one angle")
+        for a in self.aoa_deg:
+            if not -30.0 <= a <= 30.0:
+                raise ParameterError("aoa_deg", a, "[-30, 30] deg")
+        if self.max_iterations < 1:
+            raise ParameterError("max_iterations", self.max_iterations, ">= 1")
+
+    @property
+    def speed(self) -> float:
+        return self.reynolds * self.nu_m2_s / self.chord_m if self.reynolds > 0 else \
+            self.speed_m_s
+
+    @property
+    def Re(self) -> float:
+        return self.speed * self.chord_m / self.nu_m2_s
+
+
+def parse_aoa(text: str) -> list[float]:
+    """``"-6:12:2"`` (start:stop:step, stop included) or ``"0,5,10"``."""
+    try:
+        if ":" in text:
+            start, stop, step = (float(v) for v in text.split(":"))
+            if step <= 0 or stop < start:
+                raise ValueError
+            n = int(math.floor((stop - start) / step + 1e-9)) + 1
+            return [round(start + i * step, 10) for i in range(n)]
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ParameterError("--aoa", text, "start:stop:step with step > 0, or a,b,c") from None
+
+
+class SectionFlow:
+    """The flow around one section mesh with a rotatable freestream."""
+
+    def __init__(self, case: PolarCase, mesh_opts: AirfoilMesh | None = None,
+                 comm=MPI.COMM_WORLD, profile=None):
+        self.case = case
+        self.profile = profile or profile_from_name(case.profile, case.chord_m, case.closed_te)
+        data, self.first_cell_m = airfoil_mesh(self.profile, case.Re, mesh_opts, comm)
+        self.mesh, self.tags = data.mesh, data.facet_tags
+        self.alpha = 0.0
+        self.cl = 0.0
+        self._calls = 0
+        self.quarter = (self.profile.upper[0] + 0.25 * (
+            0.5 * (self.profile.upper[-1] + self.profile.lower[-1]) - self.profile.upper[0]))
+        U, nu = case.speed, case.nu_m2_s
+        turbulence = None
+        if case.model == "sst":
+            from fsi.fluid.rans import RANSSettings, RANSSolver
+            from fsi.fluid.sst import Freestream, KOmegaSST
+
+            freestream = Freestream().values(U, case.chord_m, nu)
+            turbulence = RANSSolver(self.mesh, self.tags, nu, KOmegaSST(), freestream, U,
+                                    RANSSettings(initial_viscosity_ratio=100.0))
+        if turbulence is None:
+            settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=1e4,
+                                    steady_rtol=1e-8, steady_max_it=case.max_iterations)
+        else:  # as on the TMR flat plate
+            from fsi.fluid.rans import BOUNDARY_LAYER_GRAD_DIV
+
+            settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
+                                    grad_div=BOUNDARY_LAYER_GRAD_DIV, lag_tau=True,
+                                    steady_rtol=1e-8, steady_max_it=case.max_iterations)
+        self.flow = IncompressibleFlow(
+            self.mesh, self.tags, nu, [Wall(WALL), Farfield(FARFIELD, self._freestream)],
+            settings, turbulence=turbulence)
+        self.flow.w.x.array[self.flow._V_to_W[0::2]] = U
+
+    def _freestream(self, x):
+        """Freestream plus the point vortex of the current lift (Kutta-Joukowski).
+
+        u = U_inf + Gamma / (2 pi r) e_theta about the quarter chord, Gamma = -CL U c / 2
+        (clockwise for positive lift): a farfield at R chords then carries the induced
+        velocity that an infinite domain would have there.
+        """
+        a = math.radians(self.alpha)
+        U = self.case.speed
+        u = np.vstack([np.full(x.shape[1], U * math.cos(a)), np.full(x.shape[1], U * math.sin(a))])
+        if self.case.vortex_farfield and self.cl != 0.0:
+            gamma = -0.5 * self.cl * U * self.case.chord_m
+            r = x[:2] - self.quarter[:, None]
+            r2 = np.maximum(np.sum(r**2, axis=0), 1e-300)
+            u += gamma / (2 * math.pi) * np.vstack([-r[1], r[0]]) / r2
+        return u
+
+    def _monitor(self) -> float:
+        """CL, and every 10 calls the farfield vortex updated to it."""
+        cl = self.coefficients()["CL"]
+        self._calls += 1
+        if self.case.vortex_farfield and self._calls % 10 == 0:
+            self.cl = cl
+            self.flow.update_boundary_values()
+        return cl
+
+    def coefficients(self) -> dict:
+        c, U = self.case.chord_m, self.case.speed
+        f = self.flow.forces(WALL, moment_point=self.quarter)
+        a = math.radians(self.alpha)
+        q = 0.5 * U**2
+        drag = f["Fx"] * math.cos(a) + f["Fy"] * math.sin(a)
+        lift = -f["Fx"] * math.sin(a) + f["Fy"] * math.cos(a)
+        dp = f["Fx_pressure"] * math.cos(a) + f["Fy_pressure"] * math.sin(a)
+        return {"CL": lift / (q * c), "CD": drag / (q * c), "CM": f["Mz"] / (q * c**2),
+                "CD_pressure": dp / (q * c), "CD_viscous": (drag - dp) / (q * c)}
+
+    def solve(self, alpha_deg: float) -> dict:
+        """Converge the flow at ``alpha_deg`` from the current state."""
+        self.alpha = float(alpha_deg)
+        self.flow.refresh_farfield()
+        t0 = time.perf_counter()
+        self.flow.save_state()
+        try:
+            report = self.flow.solve_steady(monitor=self._monitor, monitor_tol=self.case.cl_tol)
+            converged, its = report.converged, report.iterations
+        except ConvergenceError as exc:
+            log.warning("alpha = %g deg: %s", alpha_deg, exc)
+            self.flow.restore_state()
+            converged, its = False, -1
+        row = {"alpha_deg": self.alpha, **self.coefficients(), "converged": converged,
+               "iterations": its, "wall_time_s": time.perf_counter() - t0}
+        log.info("alpha %+6.2f deg: CL %+.4f CD %.5f CM %+.4f (%s, %d it, %.1f s)",
+                 self.alpha, row["CL"], row["CD"], row["CM"],
+                 "converged" if converged else "NOT converged", its, row["wall_time_s"])
+        return row
+
+
+def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
+              comm=MPI.COMM_WORLD) -> list[dict]:
+    """Run the polar, write ``polar.csv``, ``polar.json`` and ``polar.png`` into ``out``."""
+    from pathlib import Path
+
+    out = Path(out)
+    t0 = time.perf_counter()
+    section = SectionFlow(case, mesh_opts, comm)
+    log.info("polar %s, Re %.4g, %s: %d cells, %d dofs, first cell %.3g m", case.profile,
+             case.Re, case.model, section.mesh.topology.index_map(2).size_global,
+             section.flow.num_dofs(), section.first_cell_m)
+    rows = [section.solve(a) for a in sorted(case.aoa_deg, key=abs)]
+    rows.sort(key=lambda r: r["alpha_deg"])
+    write_csv(out / "polar.csv", COLUMNS, [[r[k] for k in COLUMNS] for r in rows], comm)
+    write_json(out / "polar.json", {
+        "rows": rows, "num_dofs": section.flow.num_dofs(),
+        "num_cells": section.mesh.topology.index_map(2).size_global,
+        "reynolds": case.Re, "model": case.model, "case": asdict(case),
+        "mesh": asdict(mesh_opts or AirfoilMesh()), "first_cell_m": section.first_cell_m,
+        "total_time_s": time.perf_counter() - t0}, comm)
+    if comm.rank == 0:
+        _plot(out / "polar.png", rows, case)
+    return rows
+
+
+def _plot(path, rows, case):
+    from fsi.plotting import plot_curves
+
+    a = [r["alpha_deg"] for r in rows]
+    curves = [{"y": [r["CL"] for r in rows], "ylabel": "CL"},
+              {"y": [r["CD"] for r in rows], "ylabel": "CD"},
+              {"y": [r["CM"] for r in rows], "ylabel": "CM (c/4, nose-up +)"},
+              {"y": [r["CL"] / r["CD"] if r["CD"] else np.nan for r in rows],
+               "ylabel": "CL/CD"}]
+    plot_curves(path, a, curves, "alpha [deg]",
+                title=f"{case.profile}, Re = {case.Re:.3g}, {case.model}")

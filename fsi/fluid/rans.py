@@ -1,0 +1,328 @@
+r"""RANS transport equations (k and W = ln omega) solved segregated from Navier-Stokes.
+
+The model object (e.g. :class:`fsi.fluid.sst.KOmegaSST`) supplies coefficients and sources;
+this solver owns the P1 forms, the boundary values and the iteration. Per outer (pseudo time)
+iteration, after one Newton step of the flow:
+
+* k: one linear solve, destruction implicit, production lagged,
+
+  .. math::
+      \int_\Omega \Big[\frac{k - k^n}{\Delta\tau}\phi + (\mathbf c\cdot\nabla k)\phi
+        + \beta^*\omega k\phi - \tilde P\phi\Big] + \mu_k\nabla k\cdot\nabla\phi
+        \,\mathrm d\Omega + \mathrm{SUPG} = 0,
+
+  then clipped to :math:`k \ge k_{min}`;
+* W: one Newton step on
+
+  .. math::
+      \int_\Omega \Big[\frac{W - W^n}{\Delta\tau} + \mathbf c\cdot\nabla W
+        - s_W(W)\Big]\phi + \mu_\omega\nabla W\cdot\nabla\phi\,\mathrm d\Omega
+        + \mathrm{SUPG} = 0,
+
+  with the update clamped to :math:`|\delta W| \le 1`.
+
+The local pseudo time step is :math:`\Delta\tau = \mathrm{CFL}\,\tau` with the SUPG time scale
+:math:`\tau = (\mathbf c\cdot G\mathbf c + C_I\mu^2 G:G + s^2)^{-1/2}` (s the linear reaction
+rate). :math:`\nu_t` is an expression of (u, k, W, d) at quadrature points, with u lagged by one
+iteration, so it is never interpolated (and does not depend on the partition).
+"""
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.fem import petsc as fem_petsc
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from fsi.errors import ConvergenceError, ParameterError
+from fsi.fluid.ns import Farfield, Inlet, Wall, farfield_dirichlet_mask
+from fsi.fluid.walldistance import wall_distance
+
+log = logging.getLogger("fsi.fluid")
+
+BOUNDARY_LAYER_GRAD_DIV = 50.0
+"""grad-div factor c_C of the flow on RANS boundary-layer meshes. On the TMR flat plate
+(64 x 48 cells) the laminar default 5 let cf(x) alternate in sign between stations, 20 left
++-3 % wiggles, 50 and 100 give smooth and equal (0.4 %) cf(x). Laminar flows keep 5: 50 cost
+accuracy on Schaefer-Turek 2D-1 (coarse mesh cL -59 %)."""
+
+
+@dataclass
+class RANSSettings:
+    """Numerical settings of the turbulence transport solve.
+
+    Attributes:
+        C_I: inverse-estimate constant of the P1 SUPG time scale.
+        max_dW: largest change of ln omega per iteration (clamp).
+        k_min_factor: k is clipped to >= k_min_factor * U^2.
+        d_floor_factor: the closure uses max(d, d_floor_factor * d1) (d1: first-node distance).
+        rtol: the model counts as converged when max |dW| and |dk|/|k| per iteration are below.
+        cfl_max: cap of the pseudo CFL number seen by k and W (the flow's may be higher).
+        streamline_supg: measure diffusion along the flow in the SUPG time scale of k and W
+            (on boundary-layer cells the isotropic measure switches upwinding off).
+        initial_viscosity_ratio: initial interior nu_t / nu (k raised at the freestream omega)
+            when larger than the freestream one; a viscous start damps the laminar transient
+            at high Reynolds numbers. 0 starts from the freestream values.
+    """
+
+    C_I: float = 4.0
+    max_dW: float = 1.0
+    k_min_factor: float = 1e-16
+    d_floor_factor: float = 0.1
+    rtol: float = 1e-5
+    cfl_max: float = 200.0
+    streamline_supg: bool = True
+    initial_viscosity_ratio: float = 0.0
+
+    def __post_init__(self):
+        for name, ok, allowed in (("C_I", self.C_I > 0, "> 0"),
+                                  ("max_dW", self.max_dW > 0, "> 0"),
+                                  ("k_min_factor", self.k_min_factor > 0, "> 0"),
+                                  ("d_floor_factor", 0 < self.d_floor_factor <= 1, "(0, 1]"),
+                                  ("rtol", 0 < self.rtol < 1, "(0, 1)"),
+                                  ("cfl_max", self.cfl_max > 0, "> 0")):
+            if not ok:
+                raise ParameterError(f"rans.{name}", getattr(self, name), allowed)
+
+
+class RANSSolver:
+    """k and ln(omega) on P1, coupled to an :class:`~fsi.fluid.ns.IncompressibleFlow`.
+
+    Create it first (its :attr:`nu_t` expression goes into the flow's viscosity), then pass it
+    to the flow as ``turbulence=``; the flow calls :meth:`attach` and, after each of its
+    nonlinear iterations, :meth:`step`.
+
+    Args:
+        mesh, facet_tags: the flow mesh and its facet markers.
+        nu: kinematic viscosity [m^2/s].
+        model: the closure (coefficients and sources), e.g. ``KOmegaSST()``.
+        freestream: (k_inf, omega_inf) imposed where the flow enters and used as initial field.
+        U_ref: reference speed [m/s] (for k_min).
+        settings: numerical settings.
+    """
+
+    def __init__(self, mesh, facet_tags, nu: float, model, freestream: tuple[float, float],
+                 U_ref: float, settings: RANSSettings | None = None, prefix: str = "fsi_rans_"):
+        self.mesh, self.facet_tags, self.nu = mesh, facet_tags, float(nu)
+        self.model = model
+        self.settings = settings or RANSSettings()
+        self.k_inf, self.omega_inf = freestream
+        if not (self.k_inf > 0 and self.omega_inf > 0):
+            raise ParameterError("freestream (k, omega)", freestream, "both > 0")
+        self.k_min = self.settings.k_min_factor * U_ref**2
+        self.S1 = fem.functionspace(mesh, ("Lagrange", 1))
+        gdim = mesh.geometry.dim
+        self.k = fem.Function(self.S1, name="k")
+        self.W = fem.Function(self.S1, name="ln_omega")
+        self.k_n = fem.Function(self.S1)
+        self.W_n = fem.Function(self.S1)
+        self.k.x.array[:] = max(self.k_inf,
+                                self.settings.initial_viscosity_ratio * nu * self.omega_inf)
+        self.W.x.array[:] = np.log(self.omega_inf)
+        self.u_lag = fem.Function(fem.functionspace(mesh, ("Lagrange", 2, (gdim,))))
+        self.d = None  # wall distance, set by attach()
+        self._d_closure = None
+        self.nu_t = None
+        self._prefix = prefix
+        self.last_update = {"dW": np.inf, "dk": np.inf}
+        self._cfl = fem.Constant(mesh, PETSc.ScalarType(5.0))
+
+    # -- set-up ---------------------------------------------------------------------------
+
+    def prepare(self, wall_tags: list[int]):
+        """Wall distance and the eddy-viscosity expression (before the flow is built)."""
+        self.d = wall_distance(self.S1, self.facet_tags, wall_tags)
+        positive = self.d.x.array[self.d.x.array > 1e-14 * max(self.d.x.array.max(), 1e-300)]
+        local = positive.min() if len(positive) else np.inf
+        self.d1 = self.mesh.comm.allreduce(local, op=MPI.MIN)
+        d_floor = self.settings.d_floor_factor * self.d1
+        self._d_closure = ufl.max_value(self.d, d_floor)
+        self.nu_t = self.model.nu_t(self.u_lag, self.k, self.W, self._d_closure, self.nu)
+        self._nu_t_W_lagged = self.model.nu_t(self.u_lag, self.k, self.W_n, self._d_closure,
+                                              self.nu)
+        self.W_wall = self.model.wall_W(self.nu, self.d1)
+
+    def attach(self, flow):
+        """Build the k and W forms and boundary conditions for ``flow``."""
+        self.flow = flow
+        s, m = self.settings, self.model
+        mesh = self.mesh
+        fdim = mesh.topology.dim - 1
+        u = self.u_lag
+        c = u - flow.mesh_velocity
+        d, nu, nu_t = self._d_closure, self.nu, self.nu_t
+        G = flow._G
+        qdeg = flow.settings.quadrature_degree or 2 * flow.settings.degree + 1
+        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": qdeg})
+
+        def tau(mu, react, streamline=False):
+            cGc = ufl.dot(c, G * c)
+            if streamline:  # diffusion measured along the flow (boundary-layer cells)
+                GG = ufl.min_value(ufl.inner(G, G), (cGc / (ufl.dot(c, c) + 1e-24)) ** 2)
+            else:
+                GG = ufl.inner(G, G)
+            return 1.0 / ufl.sqrt(cGc + s.C_I * mu**2 * GG + react**2 + 1e-30)
+
+        # k: linear in k
+        kt, phi = ufl.TrialFunction(self.S1), ufl.TestFunction(self.S1)
+        mu_k, dest, prod = m.k_terms(u, self.k_n, self.W, d, nu, nu_t)
+        tk = tau(mu_k, dest, s.streamline_supg)
+        inv_dtk = 1.0 / (self._cfl * tau(mu_k, dest))
+        r_k = (kt - self.k_n) * inv_dtk + ufl.dot(c, ufl.grad(kt)) + dest * kt - prod
+        Fk = (r_k * phi + mu_k * ufl.dot(ufl.grad(kt), ufl.grad(phi))) * dx
+        Fk += tk * r_k * ufl.dot(c, ufl.grad(phi)) * dx
+        self._ak, self._Lk = fem.form(ufl.lhs(Fk)), fem.form(ufl.rhs(Fk))
+
+        # W: nonlinear, one Newton step
+        psi = ufl.TestFunction(self.S1)
+        mu_w, src = m.W_terms(u, self.k, self.W, self.W_n, d, nu, self._nu_t_W_lagged)
+        react = ufl.exp(self.W_n) * m.blend(m.F1(self.k, self.W_n, d, nu), m.c.beta1, m.c.beta2)
+        tw = tau(mu_w, react, s.streamline_supg)
+        inv_dtw = 1.0 / (self._cfl * tau(mu_w, react))
+        r_w = (self.W - self.W_n) * inv_dtw + ufl.dot(c, ufl.grad(self.W)) - src
+        Fw = (r_w * psi + mu_w * ufl.dot(ufl.grad(self.W), ufl.grad(psi))) * dx
+        Fw += tw * r_w * ufl.dot(c, ufl.grad(psi)) * dx
+        self._Fw = fem.form(Fw)
+        self._Jw = fem.form(ufl.derivative(Fw, self.W))
+
+        # boundary conditions: walls (k = 0, W = W_wall), inflow (freestream)
+        walls = [b.tag for b in flow.boundaries if isinstance(b, Wall)]
+        wall_dofs = np.unique(np.concatenate(
+            [fem.locate_dofs_topological(self.S1, fdim, flow.facet_tags.find(t))
+             for t in walls])).astype(np.int32)
+        self._wall_dofs = wall_dofs
+        inflow_dofs = self._inflow_dofs(flow)
+        inflow_dofs = np.setdiff1d(inflow_dofs, wall_dofs).astype(np.int32)
+        zero = PETSc.ScalarType(0.0)
+        self._bcs_k = [fem.dirichletbc(zero, wall_dofs, self.S1),
+                       fem.dirichletbc(PETSc.ScalarType(self.k_inf), inflow_dofs, self.S1)]
+        self._bcs_W = [fem.dirichletbc(PETSc.ScalarType(self.W_wall), wall_dofs, self.S1),
+                       fem.dirichletbc(PETSc.ScalarType(np.log(self.omega_inf)), inflow_dofs,
+                                       self.S1)]
+        for bc in self._bcs_k:
+            bc.set(self.k.x.array)
+        for bc in self._bcs_W:
+            bc.set(self.W.x.array)
+        self.k.x.array[wall_dofs] = 0.0
+        # linear algebra
+        self._Ak = fem_petsc.create_matrix(self._ak)
+        self._bk = fem_petsc.create_vector(self.S1)
+        self._Aw = fem_petsc.create_matrix(self._Jw)
+        self._bw = fem_petsc.create_vector(self.S1)
+        self._dW = fem_petsc.create_vector(self.S1)
+        self._ksp_k = self._ksp(self._Ak, self._prefix + "k_")
+        self._ksp_w = self._ksp(self._Aw, self._prefix + "w_")
+        self.u_lag.interpolate(flow.velocity())
+
+    def refresh_inflow(self, flow):
+        """Recompute the freestream (inflow) dofs after a change of the flow direction."""
+        inflow = np.setdiff1d(self._inflow_dofs(flow), self._wall_dofs).astype(np.int32)
+        self._bcs_k[1] = fem.dirichletbc(PETSc.ScalarType(self.k_inf), inflow, self.S1)
+        self._bcs_W[1] = fem.dirichletbc(PETSc.ScalarType(np.log(self.omega_inf)), inflow,
+                                         self.S1)
+
+    def _ksp(self, A, prefix):
+        ksp = PETSc.KSP().create(self.mesh.comm)
+        ksp.setOptionsPrefix(prefix)
+        ksp.setOperators(A)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("mumps")
+        ksp.setFromOptions()
+        return ksp
+
+    def _inflow_dofs(self, flow) -> np.ndarray:
+        fdim = self.mesh.topology.dim - 1
+        out = []
+        for b in flow.boundaries:
+            facets = flow.facet_tags.find(b.tag)
+            if isinstance(b, Inlet):
+                out.append(fem.locate_dofs_topological(self.S1, fdim, facets))
+            elif isinstance(b, Farfield):
+                dofs = fem.locate_dofs_topological(self.S1, fdim, facets)
+                x = self.S1.tabulate_dof_coordinates()[dofs, : flow.gdim]
+                u = b.velocity(x.T).T
+                out.append(dofs[farfield_dirichlet_mask(u, x - flow._farfield_centre())])
+        return np.concatenate(out) if out else np.zeros(0, np.int32)
+
+    # -- iteration ------------------------------------------------------------------------
+
+    def step(self, flow, cfl: float):
+        """One outer iteration of k and W with the flow's current velocity."""
+        self._cfl.value = min(cfl, self.settings.cfl_max)
+        self.u_lag.interpolate(flow.velocity())
+        self.k_n.x.array[:] = self.k.x.array
+        self.W_n.x.array[:] = self.W.x.array
+        # k
+        A, b = self._Ak, self._bk
+        A.zeroEntries()
+        fem_petsc.assemble_matrix(A, self._ak, bcs=self._bcs_k)
+        A.assemble()
+        with b.localForm() as bl:
+            bl.set(0.0)
+        fem_petsc.assemble_vector(b, self._Lk)
+        fem_petsc.apply_lifting(b, [self._ak], bcs=[self._bcs_k])
+        b.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
+        fem_petsc.set_bc(b, self._bcs_k)
+        self._solve(self._ksp_k, b, self.k.x.petsc_vec, "k")
+        self.k.x.scatter_forward()
+        np.maximum(self.k.x.array, self.k_min, out=self.k.x.array)
+        self._bcs_k[0].set(self.k.x.array)
+        # W: one Newton step, clamped
+        A, b = self._Aw, self._bw
+        x = self.W.x.petsc_vec
+        with b.localForm() as bl:
+            bl.set(0.0)
+        fem_petsc.assemble_vector(b, self._Fw)
+        fem_petsc.apply_lifting(b, [self._Jw], bcs=[self._bcs_W], x0=[x], alpha=-1.0)
+        b.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
+        fem_petsc.set_bc(b, self._bcs_W, x0=x, alpha=-1.0)
+        A.zeroEntries()
+        fem_petsc.assemble_matrix(A, self._Jw, bcs=self._bcs_W, diag=1.0)
+        A.assemble()
+        self._solve(self._ksp_w, b, self._dW, "ln omega")
+        dW = self._dW.array
+        np.clip(dW, -self.settings.max_dW, self.settings.max_dW, out=dW)
+        x.axpy(-1.0, self._dW)
+        self.W.x.scatter_forward()
+        comm = self.mesh.comm
+        n_own = self.S1.dofmap.index_map.size_local
+        dk = self.k.x.array[:n_own] - self.k_n.x.array[:n_own]
+        self.last_update = {
+            "dW": comm.allreduce(float(np.abs(dW).max(initial=0.0)), op=MPI.MAX),
+            "dk": np.sqrt(comm.allreduce(float(dk @ dk), op=MPI.SUM)
+                          / max(comm.allreduce(float(self.k.x.array[:n_own]
+                                                     @ self.k.x.array[:n_own]), op=MPI.SUM),
+                                1e-300)),
+        }
+        if not (np.isfinite(self.last_update["dW"]) and np.isfinite(self.last_update["dk"])):
+            raise ConvergenceError("rans: k or ln(omega) is not finite")
+
+    def _solve(self, ksp, b, x, what):
+        ksp.solve(b, x)
+        if ksp.getConvergedReason() < 0:
+            raise ConvergenceError(f"rans: linear solve of {what} failed "
+                                   f"(KSP reason {ksp.getConvergedReason()})")
+
+    def converged(self) -> bool:
+        u = self.last_update
+        return u["dW"] < self.settings.rtol and u["dk"] < self.settings.rtol
+
+    def residual_summary(self) -> str:
+        u = self.last_update
+        return f"|dW|max {u['dW']:.2e} |dk|/|k| {u['dk']:.2e}"
+
+    def save_state(self):
+        self._saved = (self.k.x.array.copy(), self.W.x.array.copy())
+
+    def restore_state(self):
+        self.k.x.array[:], self.W.x.array[:] = self._saved
+
+    def eddy_viscosity(self) -> fem.Function:
+        """nu_t interpolated into P1 (for output only; the solver uses the exact expression)."""
+        f = fem.Function(self.S1, name="nu_t")
+        f.interpolate(fem.Expression(self.nu_t, self.S1.element.interpolation_points))
+        return f

@@ -1,0 +1,55 @@
+"""`fsi polar`: output contract, a symmetric section, and refused input."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+CMD = [sys.executable, "-m", "fsi.cli", "polar"]
+SMALL = ["--profile", "naca0012", "--chord", "1", "--reynolds", "1000", "--nu", "1e-3",
+         "--model", "laminar", "--farfield", "20", "--surface-cells", "60"]
+
+
+def test_laminar_polar_contract(tmp_path):
+    """NACA 0012 at Re 1000: CL(0) = 0 (symmetry), CL(4 deg) > 0, drag mostly viscous."""
+    run = subprocess.run(CMD + SMALL + ["--aoa", "0,4", "--out", str(tmp_path), "-q"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    with open(tmp_path / "polar.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["alpha_deg", "CL", "CD", "CM", "converged", "iterations",
+                             "wall_time_s"]
+    assert [float(r["alpha_deg"]) for r in rows] == [0.0, 4.0]
+    assert abs(float(rows[0]["CL"])) < 1e-3
+    assert float(rows[1]["CL"]) > 0.1 and float(rows[1]["CD"]) > float(rows[0]["CD"]) > 0
+    data = json.loads((tmp_path / "polar.json").read_text())
+    assert {"rows", "num_dofs", "num_cells", "reynolds", "model"} <= set(data)
+    assert data["reynolds"] == pytest.approx(1000.0) and data["model"] == "laminar"
+    assert data["rows"][0]["CD_viscous"] > data["rows"][0]["CD_pressure"] > 0
+    assert (tmp_path / "polar.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("args, name", [
+    (["--reynolds", "-5"], "reynolds"),
+    (["--aoa", "0:40:10"], "aoa"),
+    (["--aoa", "0:4:-1"], "--aoa"),
+    (["--farfield", "3"], "farfield_chords"),
+    (["--profile", "no-such-file.dat"], "--profile"),
+    (["--model", "k-epsilon"], "model"),
+])
+def test_bad_input_is_refused(tmp_path, args, name):
+    run = subprocess.run(CMD + SMALL + args + ["--out", str(tmp_path)], capture_output=True,
+                         text=True)
+    assert run.returncode == 2, run.stderr
+    assert name in run.stderr and "Traceback" not in run.stderr
+
+
+def test_self_intersecting_profile_file_is_refused(tmp_path):
+    dat = tmp_path / "bad.dat"
+    pts = [(1, 0), (0.5, 0.1), (0, 0), (0.5, 0.2), (0.7, -0.1), (1, 0), (0.3, 0.05), (0.2, 0.3)]
+    dat.write_text("bad\n" + "\n".join(f"{x} {y}" for x, y in pts) + "\n")
+    run = subprocess.run(CMD + SMALL + ["--profile", str(dat), "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert run.returncode == 2 and "profile" in run.stderr, run.stderr

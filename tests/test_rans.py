@@ -1,0 +1,42 @@
+"""k-omega SST: NASA TMR flat plate and the model's input checks."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fsi.errors import ParameterError
+from fsi.fluid.flatplate import PlateMesh, flat_plate
+from fsi.fluid.sst import Freestream, SSTConstants
+
+
+def test_flat_plate_skin_friction_matches_tmr_and_is_smooth():
+    """TMR 2DZP, Re 5e6/m, 64 x 48 cells: cf(0.97) within 3 % of 0.00269 (SST, CFL3D).
+
+    And cf(x) is smooth along the plate: a grad-div factor of 5 let it alternate in sign
+    between stations (relative second differences of 1 and more).
+    """
+    r = flat_plate(PlateMesh(nx_plate=48, nx_up=16, ny=48, y1_m=5e-6), comm=MPI.COMM_SELF)
+    assert r["converged"]
+    assert abs(r["cf_rel_error"]) < 0.03, r["cf"]
+    x, cf = np.array(r["profile"]["x"]), np.array(r["profile"]["cf"])
+    inner = (x > 0.2) & (x < 1.7)
+    second = np.abs(cf[2:] - 2 * cf[1:-1] + cf[:-2]) / cf[1:-1]
+    assert second[inner[1:-1]].max() < 0.01
+    assert np.all(np.diff(cf[inner]) < 0)  # decreasing along a zero-pressure-gradient plate
+
+
+def test_freestream_turbulence_is_checked_against_tmr_ranges():
+    k, omega = Freestream().values(1.0, 1.0, 2e-7)
+    assert omega == pytest.approx(5.0) and k == pytest.approx(0.009 * 2e-7 * 5.0)
+    with pytest.raises(ParameterError, match="omega_factor"):
+        Freestream(omega_factor=20.0).values(1.0, 1.0, 2e-7)
+    with pytest.raises(ParameterError, match="viscosity_ratio"):
+        Freestream(viscosity_ratio=1e4).values(1.0, 1.0, 2e-7)
+
+
+def test_constants_are_tmr_sst_2003():
+    c = SSTConstants.tmr()
+    assert (c.beta1, c.beta2, c.a1, c.sigma_w2) == (0.075, 0.0828, 0.31, 0.856)
+    # gamma_i = beta_i / beta* - sigma_wi kappa^2 / sqrt(beta*) (TMR's definition of gamma_1)
+    assert c.gamma1 == pytest.approx(c.beta1 / c.beta_star
+                                     - c.sigma_w1 * c.kappa**2 / np.sqrt(c.beta_star), abs=3e-3)
