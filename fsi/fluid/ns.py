@@ -74,6 +74,11 @@ class FlowSettings:
         steady_max_it: pseudo time steps of a steady solve.
         newton_rtol: relative residual tolerance of the Newton loop of a time step.
         newton_max_it: Newton iterations of a time step.
+        skew_convection: add (div u) u . v / 2 (Temam's skew-symmetric convection).
+        pseudo_time_scale_s: if > 0, the pseudo time step is uniform, CFL times this scale
+            [s], instead of the local CFL * tau_M. On airfoil boundary-layer meshes at
+            Re >= 1e5 the local step diverged within 10 steps from a uniform start while a
+            uniform step of 0.01 c/U was stable.
         lag_tau: evaluate tau_M with the previous iterate / time level (not differentiated:
             a more robust, inexact Newton for high-Reynolds starts).
         quadrature_degree: quadrature degree of all integrals; 0 means 2 * degree + 1 (exact
@@ -96,6 +101,8 @@ class FlowSettings:
     newton_max_it: int = 15
     quadrature_degree: int = 0
     lag_tau: bool = False
+    skew_convection: bool = False
+    pseudo_time_scale_s: float = 0.0
 
     def __post_init__(self):
         checks = {
@@ -182,6 +189,9 @@ class StepReport:
     history: list = field(default_factory=list)
 
 
+MONITOR_WINDOW = 10
+"""Iterations over which a monitored quantity must change by less than its tolerance."""
+
 OUTFLOW_CONE_COS = 0.97
 """The farfield is a do-nothing outlet where u . n > 0.97 |u| (within 14 deg of the flow)."""
 
@@ -250,7 +260,8 @@ class IncompressibleFlow:
         # time discretisation: delta_t u = (a0 u - a1 u^n - a2 u^{n-1}) * inv_dt
         self._a = [fem.Constant(mesh, PETSc.ScalarType(c)) for c in (1.0, 1.0, 0.0)]
         self._inv_dt = fem.Constant(mesh, PETSc.ScalarType(0.0))  # physical 1/dt
-        self._inv_cfl = fem.Constant(mesh, PETSc.ScalarType(0.0))  # pseudo 1/CFL
+        self._inv_cfl = fem.Constant(mesh, PETSc.ScalarType(0.0))  # pseudo 1/CFL (local)
+        self._inv_dtau = fem.Constant(mesh, PETSc.ScalarType(0.0))  # 1/(CFL T) (global)
         self._body_force = body_force
         self._build_bcs()
         self._build_forms()
@@ -377,7 +388,7 @@ class IncompressibleFlow:
 
         # pseudo time step CFL * tau_M(u^n) (steady) or the physical step (unsteady)
         c_n = u_n - self.mesh_velocity
-        inv_dt = self._inv_dt + self._inv_cfl / tau_m(c_n, unsteady=False)
+        inv_dt = self._inv_dt + self._inv_dtau + self._inv_cfl / tau_m(c_n, unsteady=False)
         self._inv_dt_expr = inv_dt
         dudt = (a0 * u - a1 * u_n - a2 * u_nn) * inv_dt
         qdeg = s.quadrature_degree or 2 * s.degree + 1
@@ -387,6 +398,8 @@ class IncompressibleFlow:
         n = ufl.FacetNormal(mesh)
         F = (ufl.inner(dudt + ufl.grad(u) * c - f, v) + 2 * nu_e * ufl.inner(eps(u), eps(v))
              - p * ufl.div(v) + q * ufl.div(u)) * dx
+        if s.skew_convection:
+            F += 0.5 * ufl.div(u) * ufl.inner(u, v) * dx
         tauM = tau_m(c_n if s.lag_tau else c, unsteady=True)
         if s.supg:
             r_m = dudt + ufl.grad(u) * c + ufl.grad(p) - ufl.div(2 * nu_e * eps(u)) - f
@@ -458,7 +471,8 @@ class IncompressibleFlow:
         Converged when the residual fell by ``steady_rtol`` (or below ``steady_atol``) and
         the turbulence model reports convergence, or, if ``monitor`` and ``monitor_tol`` are
         given, when the monitored quantity (e.g. the lift coefficient) changed by less than
-        ``monitor_tol`` in each of the last three iterations.
+        ``monitor_tol`` over the last ``MONITOR_WINDOW`` (10) iterations. (With 3 iterations
+        of 1e-4 each, SST airfoil runs stopped with CL still drifting by 1e-2.)
 
         Raises:
             ConvergenceError: on a non-finite residual; the state before the failing step is
@@ -474,7 +488,11 @@ class IncompressibleFlow:
         saved = self.w.x.array.copy()
         for it in range(1, s.steady_max_it + 1):
             self.w_n.x.array[:] = self.w.x.array
-            self._inv_cfl.value = 0.0 if math.isinf(cfl) else 1.0 / cfl
+            inv = 0.0 if math.isinf(cfl) else 1.0 / cfl
+            if s.pseudo_time_scale_s > 0:
+                self._inv_cfl.value, self._inv_dtau.value = 0.0, inv / s.pseudo_time_scale_s
+            else:
+                self._inv_cfl.value, self._inv_dtau.value = inv, 0.0
             r = self._residual()
             try:
                 self._check_finite(r, f"pseudo step {it}")
@@ -495,9 +513,10 @@ class IncompressibleFlow:
             converged = (r <= s.steady_rtol * r0 or r <= s.steady_atol)
             if self.turbulence is not None:
                 converged = converged and self.turbulence.converged()
-            if monitor_tol is not None and len(history) >= 4:
-                last = [h["monitor"] for h in history[-4:]]
-                converged = converged or bool(np.all(np.abs(np.diff(last)) < monitor_tol))
+            developing = self.turbulence is not None and self.turbulence.frozen()
+            if monitor_tol is not None and len(history) > MONITOR_WINDOW and not developing:
+                last = [h["monitor"] for h in history[-MONITOR_WINDOW - 1:]]
+                converged = converged or bool(abs(last[-1] - last[0]) < monitor_tol)
             if converged and it > 1:
                 break
             saved = self.w.x.array.copy()
@@ -519,6 +538,7 @@ class IncompressibleFlow:
             coeffs = (1.5, 2.0, -0.5) if bdf2 else (1.0, 1.0, 0.0)
             self._inv_dt.value = 1.0 / dt
             self._inv_cfl.value = 0.0
+            self._inv_dtau.value = 0.0
         for c, v in zip(self._a, coeffs, strict=True):
             c.value = v
 

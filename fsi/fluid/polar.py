@@ -39,7 +39,7 @@ class PolarCase:
         model: "laminar" or "sst".
         closed_te: sharp trailing edge (NACA: a4 = 0.1036).
         max_iterations: pseudo time steps per angle.
-        cl_tol: convergence when CL changes less than this per iteration (3 in a row).
+        cl_tol: convergence when CL changed less than this over the last 10 iterations.
         vortex_farfield: add the point vortex of the current lift to the farfield values.
     """
 
@@ -119,7 +119,8 @@ class SectionFlow:
 
             freestream = Freestream().values(U, case.chord_m, nu)
             turbulence = RANSSolver(self.mesh, self.tags, nu, KOmegaSST(), freestream, U,
-                                    RANSSettings(initial_viscosity_ratio=100.0))
+                                    RANSSettings(initial_viscosity_ratio=1000.0,
+                                                 frozen_iterations=30))
         if turbulence is None:
             settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=1e4,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations)

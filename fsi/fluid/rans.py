@@ -66,6 +66,8 @@ class RANSSettings:
         initial_viscosity_ratio: initial interior nu_t / nu (k raised at the freestream omega)
             when larger than the freestream one; a viscous start damps the laminar transient
             at high Reynolds numbers. 0 starts from the freestream values.
+        frozen_iterations: outer iterations at the start during which k and W are not
+            solved (the flow develops at the initial eddy viscosity first).
     """
 
     C_I: float = 4.0
@@ -76,6 +78,7 @@ class RANSSettings:
     cfl_max: float = 200.0
     streamline_supg: bool = True
     initial_viscosity_ratio: float = 0.0
+    frozen_iterations: int = 0
 
     def __post_init__(self):
         for name, ok, allowed in (("C_I", self.C_I > 0, "> 0"),
@@ -129,6 +132,7 @@ class RANSSolver:
         self._prefix = prefix
         self.last_update = {"dW": np.inf, "dk": np.inf}
         self._cfl = fem.Constant(mesh, PETSc.ScalarType(5.0))
+        self._local = fem.Constant(mesh, PETSc.ScalarType(1.0))  # 0: the flow's global step
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -170,7 +174,7 @@ class RANSSolver:
         kt, phi = ufl.TrialFunction(self.S1), ufl.TestFunction(self.S1)
         mu_k, dest, prod = m.k_terms(u, self.k_n, self.W, d, nu, nu_t)
         tk = tau(mu_k, dest, s.streamline_supg)
-        inv_dtk = 1.0 / (self._cfl * tau(mu_k, dest))
+        inv_dtk = self._local / (self._cfl * tau(mu_k, dest)) + flow._inv_dtau
         r_k = (kt - self.k_n) * inv_dtk + ufl.dot(c, ufl.grad(kt)) + dest * kt - prod
         Fk = (r_k * phi + mu_k * ufl.dot(ufl.grad(kt), ufl.grad(phi))) * dx
         Fk += tk * r_k * ufl.dot(c, ufl.grad(phi)) * dx
@@ -181,7 +185,7 @@ class RANSSolver:
         mu_w, src = m.W_terms(u, self.k, self.W, self.W_n, d, nu, self._nu_t_W_lagged)
         react = ufl.exp(self.W_n) * m.blend(m.F1(self.k, self.W_n, d, nu), m.c.beta1, m.c.beta2)
         tw = tau(mu_w, react, s.streamline_supg)
-        inv_dtw = 1.0 / (self._cfl * tau(mu_w, react))
+        inv_dtw = self._local / (self._cfl * tau(mu_w, react)) + flow._inv_dtau
         r_w = (self.W - self.W_n) * inv_dtw + ufl.dot(c, ufl.grad(self.W)) - src
         Fw = (r_w * psi + mu_w * ufl.dot(ufl.grad(self.W), ufl.grad(psi))) * dx
         Fw += tw * r_w * ufl.dot(c, ufl.grad(psi)) * dx
@@ -252,7 +256,12 @@ class RANSSolver:
 
     def step(self, flow, cfl: float):
         """One outer iteration of k and W with the flow's current velocity."""
+        self._calls = getattr(self, "_calls", 0) + 1
+        if self._calls <= self.settings.frozen_iterations:
+            self.last_update = {"dW": np.inf, "dk": np.inf}
+            return
         self._cfl.value = min(cfl, self.settings.cfl_max)
+        self._local.value = 0.0 if flow.settings.pseudo_time_scale_s > 0 else 1.0
         self.u_lag.interpolate(flow.velocity())
         self.k_n.x.array[:] = self.k.x.array
         self.W_n.x.array[:] = self.W.x.array
@@ -307,7 +316,14 @@ class RANSSolver:
             raise ConvergenceError(f"rans: linear solve of {what} failed "
                                    f"(KSP reason {ksp.getConvergedReason()})")
 
+    def frozen(self) -> bool:
+        """True during the first ``frozen_iterations`` (plus a window to let k and W move)."""
+        return getattr(self, "_calls", 0) <= self.settings.frozen_iterations + 10 and \
+            self.settings.frozen_iterations > 0
+
     def converged(self) -> bool:
+        if self.frozen():
+            return False
         u = self.last_update
         return u["dW"] < self.settings.rtol and u["dk"] < self.settings.rtol
 
