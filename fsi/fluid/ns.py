@@ -74,11 +74,6 @@ class FlowSettings:
         steady_max_it: pseudo time steps of a steady solve.
         newton_rtol: relative residual tolerance of the Newton loop of a time step.
         newton_max_it: Newton iterations of a time step.
-        skew_convection: add (div u) u . v / 2 (Temam's skew-symmetric convection).
-        pseudo_time_scale_s: if > 0, the pseudo time step is uniform, CFL times this scale
-            [s], instead of the local CFL * tau_M. On airfoil boundary-layer meshes at
-            Re >= 1e5 the local step diverged within 10 steps from a uniform start while a
-            uniform step of 0.01 c/U was stable.
         lag_tau: evaluate tau_M with the previous iterate / time level (not differentiated:
             a more robust, inexact Newton for high-Reynolds starts).
         quadrature_degree: quadrature degree of all integrals; 0 means 2 * degree + 1 (exact
@@ -101,8 +96,6 @@ class FlowSettings:
     newton_max_it: int = 15
     quadrature_degree: int = 0
     lag_tau: bool = False
-    skew_convection: bool = False
-    pseudo_time_scale_s: float = 0.0
 
     def __post_init__(self):
         checks = {
@@ -261,7 +254,6 @@ class IncompressibleFlow:
         self._a = [fem.Constant(mesh, PETSc.ScalarType(c)) for c in (1.0, 1.0, 0.0)]
         self._inv_dt = fem.Constant(mesh, PETSc.ScalarType(0.0))  # physical 1/dt
         self._inv_cfl = fem.Constant(mesh, PETSc.ScalarType(0.0))  # pseudo 1/CFL (local)
-        self._inv_dtau = fem.Constant(mesh, PETSc.ScalarType(0.0))  # 1/(CFL T) (global)
         self._body_force = body_force
         self._build_bcs()
         self._build_forms()
@@ -388,7 +380,7 @@ class IncompressibleFlow:
 
         # pseudo time step CFL * tau_M(u^n) (steady) or the physical step (unsteady)
         c_n = u_n - self.mesh_velocity
-        inv_dt = self._inv_dt + self._inv_dtau + self._inv_cfl / tau_m(c_n, unsteady=False)
+        inv_dt = self._inv_dt + self._inv_cfl / tau_m(c_n, unsteady=False)
         self._inv_dt_expr = inv_dt
         dudt = (a0 * u - a1 * u_n - a2 * u_nn) * inv_dt
         qdeg = s.quadrature_degree or 2 * s.degree + 1
@@ -398,8 +390,6 @@ class IncompressibleFlow:
         n = ufl.FacetNormal(mesh)
         F = (ufl.inner(dudt + ufl.grad(u) * c - f, v) + 2 * nu_e * ufl.inner(eps(u), eps(v))
              - p * ufl.div(v) + q * ufl.div(u)) * dx
-        if s.skew_convection:
-            F += 0.5 * ufl.div(u) * ufl.inner(u, v) * dx
         tauM = tau_m(c_n if s.lag_tau else c, unsteady=True)
         if s.supg:
             r_m = dudt + ufl.grad(u) * c + ufl.grad(p) - ufl.div(2 * nu_e * eps(u)) - f
@@ -488,11 +478,7 @@ class IncompressibleFlow:
         saved = self.w.x.array.copy()
         for it in range(1, s.steady_max_it + 1):
             self.w_n.x.array[:] = self.w.x.array
-            inv = 0.0 if math.isinf(cfl) else 1.0 / cfl
-            if s.pseudo_time_scale_s > 0:
-                self._inv_cfl.value, self._inv_dtau.value = 0.0, inv / s.pseudo_time_scale_s
-            else:
-                self._inv_cfl.value, self._inv_dtau.value = inv, 0.0
+            self._inv_cfl.value = 0.0 if math.isinf(cfl) else 1.0 / cfl
             r = self._residual()
             try:
                 self._check_finite(r, f"pseudo step {it}")
@@ -520,9 +506,13 @@ class IncompressibleFlow:
             if converged and it > 1:
                 break
             saved = self.w.x.array.copy()
-            self._newton_update()
-            if self.turbulence is not None:
-                self.turbulence.step(self, cfl)
+            try:
+                self._newton_update()
+                if self.turbulence is not None:
+                    self.turbulence.step(self, cfl)
+            except ConvergenceError as exc:
+                self.w.x.array[:] = saved
+                raise ConvergenceError(f"{exc} at pseudo step {it}") from exc
             cfl = min(cfl * s.cfl_growth, s.cfl_max)
         else:
             converged = False
@@ -538,7 +528,6 @@ class IncompressibleFlow:
             coeffs = (1.5, 2.0, -0.5) if bdf2 else (1.0, 1.0, 0.0)
             self._inv_dt.value = 1.0 / dt
             self._inv_cfl.value = 0.0
-            self._inv_dtau.value = 0.0
         for c, v in zip(self._a, coeffs, strict=True):
             c.value = v
 

@@ -68,6 +68,9 @@ class RANSSettings:
             at high Reynolds numbers. 0 starts from the freestream values.
         frozen_iterations: outer iterations at the start during which k and W are not
             solved (the flow develops at the initial eddy viscosity first).
+        release_factor: after the frozen phase the eddy viscosity is bounded below by a floor
+            that starts at the initial one and shrinks by this factor per iteration (an
+            abrupt release diverged on a 240k-DOF NACA 0012 mesh at Re 6e6).
     """
 
     C_I: float = 4.0
@@ -79,6 +82,7 @@ class RANSSettings:
     streamline_supg: bool = True
     initial_viscosity_ratio: float = 0.0
     frozen_iterations: int = 0
+    release_factor: float = 0.85
 
     def __post_init__(self):
         for name, ok, allowed in (("C_I", self.C_I > 0, "> 0"),
@@ -86,7 +90,8 @@ class RANSSettings:
                                   ("k_min_factor", self.k_min_factor > 0, "> 0"),
                                   ("d_floor_factor", 0 < self.d_floor_factor <= 1, "(0, 1]"),
                                   ("rtol", 0 < self.rtol < 1, "(0, 1)"),
-                                  ("cfl_max", self.cfl_max > 0, "> 0")):
+                                  ("cfl_max", self.cfl_max > 0, "> 0"),
+                                  ("release_factor", 0 <= self.release_factor < 1, "[0, 1)")):
             if not ok:
                 raise ParameterError(f"rans.{name}", getattr(self, name), allowed)
 
@@ -132,7 +137,6 @@ class RANSSolver:
         self._prefix = prefix
         self.last_update = {"dW": np.inf, "dk": np.inf}
         self._cfl = fem.Constant(mesh, PETSc.ScalarType(5.0))
-        self._local = fem.Constant(mesh, PETSc.ScalarType(1.0))  # 0: the flow's global step
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -144,9 +148,14 @@ class RANSSolver:
         self.d1 = self.mesh.comm.allreduce(local, op=MPI.MIN)
         d_floor = self.settings.d_floor_factor * self.d1
         self._d_closure = ufl.max_value(self.d, d_floor)
-        self.nu_t = self.model.nu_t(self.u_lag, self.k, self.W, self._d_closure, self.nu)
-        self._nu_t_W_lagged = self.model.nu_t(self.u_lag, self.k, self.W_n, self._d_closure,
-                                              self.nu)
+        floor0 = self.settings.initial_viscosity_ratio * self.nu \
+            if self.settings.frozen_iterations > 0 else 0.0
+        self._floor = fem.Constant(self.mesh, PETSc.ScalarType(floor0))
+        self.nu_t = ufl.max_value(
+            self.model.nu_t(self.u_lag, self.k, self.W, self._d_closure, self.nu), self._floor)
+        self._nu_t_W_lagged = ufl.max_value(
+            self.model.nu_t(self.u_lag, self.k, self.W_n, self._d_closure, self.nu),
+            self._floor)
         self.W_wall = self.model.wall_W(self.nu, self.d1)
 
     def attach(self, flow):
@@ -174,7 +183,7 @@ class RANSSolver:
         kt, phi = ufl.TrialFunction(self.S1), ufl.TestFunction(self.S1)
         mu_k, dest, prod = m.k_terms(u, self.k_n, self.W, d, nu, nu_t)
         tk = tau(mu_k, dest, s.streamline_supg)
-        inv_dtk = self._local / (self._cfl * tau(mu_k, dest)) + flow._inv_dtau
+        inv_dtk = 1.0 / (self._cfl * tau(mu_k, dest))
         r_k = (kt - self.k_n) * inv_dtk + ufl.dot(c, ufl.grad(kt)) + dest * kt - prod
         Fk = (r_k * phi + mu_k * ufl.dot(ufl.grad(kt), ufl.grad(phi))) * dx
         Fk += tk * r_k * ufl.dot(c, ufl.grad(phi)) * dx
@@ -185,7 +194,7 @@ class RANSSolver:
         mu_w, src = m.W_terms(u, self.k, self.W, self.W_n, d, nu, self._nu_t_W_lagged)
         react = ufl.exp(self.W_n) * m.blend(m.F1(self.k, self.W_n, d, nu), m.c.beta1, m.c.beta2)
         tw = tau(mu_w, react, s.streamline_supg)
-        inv_dtw = self._local / (self._cfl * tau(mu_w, react)) + flow._inv_dtau
+        inv_dtw = 1.0 / (self._cfl * tau(mu_w, react))
         r_w = (self.W - self.W_n) * inv_dtw + ufl.dot(c, ufl.grad(self.W)) - src
         Fw = (r_w * psi + mu_w * ufl.dot(ufl.grad(self.W), ufl.grad(psi))) * dx
         Fw += tw * r_w * ufl.dot(c, ufl.grad(psi)) * dx
@@ -260,8 +269,9 @@ class RANSSolver:
         if self._calls <= self.settings.frozen_iterations:
             self.last_update = {"dW": np.inf, "dk": np.inf}
             return
+        floor = float(self._floor.value) * self.settings.release_factor
+        self._floor.value = floor if floor > 1e-3 * self.nu else 0.0
         self._cfl.value = min(cfl, self.settings.cfl_max)
-        self._local.value = 0.0 if flow.settings.pseudo_time_scale_s > 0 else 1.0
         self.u_lag.interpolate(flow.velocity())
         self.k_n.x.array[:] = self.k.x.array
         self.W_n.x.array[:] = self.W.x.array
@@ -317,9 +327,9 @@ class RANSSolver:
                                    f"(KSP reason {ksp.getConvergedReason()})")
 
     def frozen(self) -> bool:
-        """True during the first ``frozen_iterations`` (plus a window to let k and W move)."""
-        return getattr(self, "_calls", 0) <= self.settings.frozen_iterations + 10 and \
-            self.settings.frozen_iterations > 0
+        """True while k and W are frozen or the eddy-viscosity floor is still being released."""
+        return getattr(self, "_calls", 0) <= self.settings.frozen_iterations or \
+            float(self._floor.value) > 0.0
 
     def converged(self) -> bool:
         if self.frozen():
@@ -332,10 +342,13 @@ class RANSSolver:
         return f"|dW|max {u['dW']:.2e} |dk|/|k| {u['dk']:.2e}"
 
     def save_state(self):
-        self._saved = (self.k.x.array.copy(), self.W.x.array.copy())
+        self._saved = (self.k.x.array.copy(), self.W.x.array.copy(),
+                       self.u_lag.x.array.copy(), float(self._floor.value))
 
     def restore_state(self):
-        self.k.x.array[:], self.W.x.array[:] = self._saved
+        k, W, u, floor = self._saved
+        self.k.x.array[:], self.W.x.array[:], self.u_lag.x.array[:] = k, W, u
+        self._floor.value = floor
 
     def eddy_viscosity(self) -> fem.Function:
         """nu_t interpolated into P1 (for output only; the solver uses the exact expression)."""
