@@ -1,8 +1,12 @@
-"""Benchmarks (`make bench`): wall times and iteration counts, medians of repeated runs.
+"""Benchmarks (`make bench`): wall times and iteration counts.
 
 solid_ramp: the 0 -> 51.2 kPa inflation of the soft wing on the default 2D mesh, one core
 (target: under 20 s). The first run compiles the forms (JIT, cached afterwards) and is reported
-separately; the median is over the repeats that follow. Writes OUT/bench.json.
+separately; the median is over the repeats that follow.
+naca0012: SST, Re 6e6, alpha = 10 deg from a cold start to CL converged (changing less than
+1e-4 over 10 iterations), on the default polar mesh (target: under 10 minutes on 2 cores).
+naca0016: the soft wing's section polar at Re 9.2e4, alpha 0..10 deg, total time.
+The flow cases are single runs (minutes each). Writes OUT/bench.json (OUT/bench_fluid.json).
 """
 
 import argparse
@@ -38,15 +42,67 @@ def solid_ramp(repeats: int, mesh: str) -> dict:
             "target_s": 20.0}
 
 
+def naca0012() -> dict:
+    from fsi.data import benchmarks
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    ref = benchmarks()["nasa_tmr"]["naca0012_sst"]
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=ref["Re"],
+                     nu_m2_s=1.0 / ref["Re"], aoa_deg=[10.0], model="sst", max_iterations=500)
+    t0 = time.perf_counter()
+    section = SectionFlow(case)
+    row = section.solve(10.0)
+    return {"num_dofs": section.flow.num_dofs(),
+            "num_cells": section.mesh.topology.index_map(2).size_global,
+            "total_s": time.perf_counter() - t0, "solve_s": row["wall_time_s"],
+            "iterations": row["iterations"], "converged": row["converged"],
+            "CL": row["CL"], "CD": row["CD"], "CL_ref": ref["CL"]["10"], "CD_ref": ref["CD"]["10"],
+            "CL_rel_error": row["CL"] / ref["CL"]["10"] - 1,
+            "CD_rel_error": row["CD"] / ref["CD"]["10"] - 1, "target_s": 600.0}
+
+
+def naca0016(out: Path) -> dict:
+    from fsi.fluid.polar import PolarCase, run_polar
+
+    case = PolarCase(profile="naca0016", chord_m=0.23, speed_m_s=0.40, nu_m2_s=1.0e-6,
+                     aoa_deg=[0.0, 2.0, 4.0, 6.0, 8.0, 10.0], model="sst")
+    t0 = time.perf_counter()
+    rows = run_polar(case, out / "naca0016_polar")
+    return {"reynolds": case.Re, "total_s": time.perf_counter() - t0,
+            "rows": [{k: r[k] for k in ("alpha_deg", "CL", "CD", "converged", "iterations",
+                                        "wall_time_s")} for r in rows]}
+
+
+def _machine() -> dict:
+    return {"cpu_count": os.cpu_count(), "python": platform.python_version(),
+            "mpi_ranks": MPI.COMM_WORLD.size}
+
+
+def fluid(out: Path) -> None:
+    res = {"machine": _machine(), "naca0012_alpha10": naca0012(),
+           "naca0016_polar": naca0016(out)}
+    write_json(out / "bench_fluid.json", res)
+    if MPI.COMM_WORLD.rank == 0:
+        n = res["naca0012_alpha10"]
+        print(f"naca0012 alpha 10 (SST, {n['num_dofs']} dofs, {MPI.COMM_WORLD.size} ranks): "
+              f"{n['total_s']:.0f} s, {n['iterations']} iterations, CL {n['CL']:.4f} "
+              f"({100 * n['CL_rel_error']:+.1f} %), CD {n['CD']:.5f} "
+              f"({100 * n['CD_rel_error']:+.1f} %) (target < 600 s)")
+        p = res["naca0016_polar"]
+        print(f"naca0016 polar Re {p['reynolds']:.3g}, alpha 0..10: {p['total_s']:.0f} s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/bench")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--fluid", action="store_true", help="run the flow benchmarks instead")
     args = ap.parse_args()
     setup_logging(-1)
-    res = {"machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
-                       "mpi_ranks": MPI.COMM_WORLD.size},
-           "solid_ramp": solid_ramp(args.repeats, "default")}
+    if args.fluid:
+        fluid(Path(args.out))
+        return
+    res = {"machine": _machine(), "solid_ramp": solid_ramp(args.repeats, "default")}
     write_json(Path(args.out) / "bench.json", res)
     if MPI.COMM_WORLD.rank == 0:
         s = res["solid_ramp"]

@@ -76,3 +76,15 @@ def test_symmetric_section_has_no_lift_at_zero_incidence():
     CL, CD = 2 * f["Fy"], 2 * f["Fx"]
     assert abs(CL) < 1e-3
     assert 0.1 < CD < 0.6 and f["Fx_pressure"] < f["Fx"]
+
+
+def test_symmetric_profile_gets_a_mirror_symmetric_mesh():
+    """Every node of a NACA 00xx mesh has its mirror image (so CL(0) = 0 is not spoilt)."""
+    from scipy.spatial import cKDTree
+
+    data, _ = airfoil_mesh(naca4("naca0012", 80), 1e5, AirfoilMesh(
+        farfield_chords=10, surface_cells=40, h_far=2.0), comm=MPI.COMM_SELF)
+    x = data.mesh.geometry.x[:, :2]
+    dist, _ = cKDTree(x).query(x * [1.0, -1.0])
+    assert dist.max() < 1e-12
+    assert len(data.facet_tags.find(WALL)) % 2 == 0

@@ -43,6 +43,9 @@ class AirfoilMesh:
         bl_thickness: boundary-layer mesh thickness / c.
         h_far: cell size at the farfield / c.
         bump: clustering of surface nodes at the leading and trailing edges (gmsh "Bump").
+        mirror: for a profile symmetric about its chord line (sharp TE), mesh the upper half
+            and mirror it, so that the mesh is exactly symmetric: an unstructured full mesh
+            gave NACA 0012 (SST, Re 6e6) CL = -0.03 at zero incidence.
     """
 
     farfield_chords: float = 50.0
@@ -52,6 +55,7 @@ class AirfoilMesh:
     bl_thickness: float = 0.05
     h_far: float = 5.0
     bump: float = 0.1
+    mirror: bool = True
 
     def __post_init__(self):
         checks = {
@@ -147,6 +151,8 @@ def airfoil_mesh(profile: Profile, reynolds: float, opts: AirfoilMesh | None = N
     first = first_cell_height(reynolds, c, opts.y_plus)
     R = opts.farfield_chords * c
     centre = 0.5 * (profile.upper[0] + 0.5 * (profile.upper[-1] + profile.lower[-1]))
+    if opts.mirror and is_symmetric(profile):
+        return _mirrored_mesh(profile, opts, first, R, centre, comm), first
 
     def build(model):
         import gmsh
@@ -205,3 +211,105 @@ def airfoil_mesh(profile: Profile, reynolds: float, opts: AirfoilMesh | None = N
         model.mesh.generate(2)
 
     return mesh_from_gmsh(build, comm, gdim=2), first
+
+
+def is_symmetric(profile: Profile) -> bool:
+    """Upper and lower surfaces mirror images about the chord line y = 0 (sharp TE)."""
+    up, lo = profile.upper, profile.lower
+    return bool(profile.closed_te and up.shape == lo.shape and np.allclose(
+        up, lo * [1.0, -1.0], rtol=0.0, atol=1e-12 * profile.chord)
+        and np.allclose(up[[0, -1], 1], 0.0, atol=1e-12 * profile.chord))
+
+
+def _mirrored_mesh(profile: Profile, opts: AirfoilMesh, first: float, R: float, centre,
+                   comm):
+    """Mesh the half domain y >= 0 with gmsh (on rank 0), mirror it, distribute it."""
+    import types
+
+    import basix.ufl
+    import dolfinx
+    import ufl
+
+    from fsi.geometry.meshing import gmsh_session
+
+    c = profile.chord
+    x_all = np.zeros((0, 2))
+    cells = np.zeros((0, 3), dtype=np.int64)
+    error = None
+    with gmsh_session() as model:
+        if comm.rank == 0:
+            try:
+                x_half, tri = _half_mesh(model, profile, opts, first, R, centre)
+                on_axis = np.abs(x_half[:, 1]) < 1e-14 * c
+                n = len(x_half)
+                mirror_index = np.where(on_axis, np.arange(n),
+                                        n + np.cumsum(~on_axis) - 1)
+                x_all = np.vstack([x_half, x_half[~on_axis] * [1.0, -1.0]])
+                cells = np.vstack([tri, mirror_index[tri][:, [0, 2, 1]]]).astype(np.int64)
+            except Exception as exc:  # re-raised on all ranks below
+                error = exc
+        error = comm.bcast(error, root=0)
+    if error is not None:
+        raise error
+    element = ufl.Mesh(basix.ufl.element("Lagrange", "triangle", 1, shape=(2,)))
+    mesh = dolfinx.mesh.create_mesh(comm, cells, element, x_all)
+    fdim = 1
+    mesh.topology.create_connectivity(fdim, 2)
+    facets = dolfinx.mesh.exterior_facet_indices(mesh.topology)
+    mid = dolfinx.mesh.compute_midpoints(mesh, fdim, facets)[:, :2]
+    far = np.linalg.norm(mid - np.asarray(centre), axis=1) > 0.5 * R
+    values = np.where(far, FARFIELD, WALL).astype(np.int32)
+    order = np.argsort(facets)
+    tags = dolfinx.mesh.meshtags(mesh, fdim, facets[order], values[order])
+    return types.SimpleNamespace(mesh=mesh, facet_tags=tags, cell_tags=None)
+
+
+def _half_mesh(model, profile: Profile, opts: AirfoilMesh, first: float, R: float, centre):
+    """The half domain y >= 0 meshed by gmsh: nodes (n, 2) and triangles (m, 3), 0-based.
+
+    Its boundary: the profile's upper surface, the wake and front cuts along y = 0 and the
+    farfield semicircle.
+    """
+    import gmsh
+
+    c = profile.chord
+    geo = model.geo
+    up = [geo.addPoint(x, y, 0.0) for x, y in profile.upper]  # LE -> TE
+    surface = geo.addSpline(up)
+    f_le = geo.addPoint(centre[0] - R, 0.0, 0.0)
+    f_te = geo.addPoint(centre[0] + R, 0.0, 0.0)
+    ctr = geo.addPoint(centre[0], 0.0, 0.0)
+    arc = geo.addCircleArc(f_te, ctr, f_le)
+    front = geo.addLine(f_le, up[0])
+    wake = geo.addLine(up[-1], f_te)
+    geo.addPlaneSurface([geo.addCurveLoop([surface, wake, arc, front])])
+    geo.synchronize()
+    mesh = model.mesh
+    mesh.setTransfiniteCurve(surface, opts.surface_cells + 1, "Bump", opts.bump)
+    mesh.setTransfiniteCurve(arc, max(8, int(math.pi * R / (opts.h_far * c))))
+    f = mesh.field
+    bl = f.add("BoundaryLayer")
+    f.setNumbers(bl, "CurvesList", [surface])
+    f.setNumbers(bl, "PointsList", [up[0], up[-1]])
+    f.setNumber(bl, "Size", first)
+    f.setNumber(bl, "Ratio", opts.growth)
+    f.setNumber(bl, "Thickness", opts.bl_thickness * c)
+    f.setNumber(bl, "Quads", 0)
+    f.setAsBoundaryLayer(bl)
+    dist = f.add("Distance")
+    f.setNumbers(dist, "CurvesList", [surface])
+    f.setNumber(dist, "Sampling", 400)
+    grow = f.add("MathEval")
+    f.setString(grow, "F", f"Min({2.0 * c / opts.surface_cells} + 0.12 * F{dist}, "
+                           f"{opts.h_far * c})")
+    f.setAsBackgroundMesh(grow)
+    for key, value in (("Mesh.MeshSizeExtendFromBoundary", 0), ("Mesh.MeshSizeFromPoints", 0),
+                       ("Mesh.MeshSizeFromCurvature", 0), ("Mesh.Algorithm", 5)):
+        gmsh.option.setNumber(key, value)
+    mesh.generate(2)
+    tags, x, _ = mesh.getNodes()
+    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
+    index[tags.astype(np.int64)] = np.arange(len(tags))
+    types, _, nodes = mesh.getElements(2)
+    tri = np.concatenate([n for t, n in zip(types, nodes, strict=True) if t == 2])
+    return x.reshape(-1, 3)[:, :2].copy(), index[tri.astype(np.int64)].reshape(-1, 3)

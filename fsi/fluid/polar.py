@@ -22,6 +22,8 @@ from fsi.results import write_csv, write_json
 log = logging.getLogger("fsi.fluid")
 
 MODELS = ("laminar", "sst")
+MAX_VORTEX_CL = 3.0
+"""Lift coefficients beyond this (transients) do not update the farfield vortex."""
 COLUMNS = ["alpha_deg", "CL", "CD", "CM", "converged", "iterations", "wall_time_s"]
 
 
@@ -156,8 +158,8 @@ class SectionFlow:
         """CL, and every 10 calls the farfield vortex updated to it."""
         cl = self.coefficients()["CL"]
         self._calls += 1
-        if self.case.vortex_farfield and self._calls % 10 == 0:
-            self.cl = cl
+        if self.case.vortex_farfield and self._calls % 10 == 0 and abs(cl) <= MAX_VORTEX_CL:
+            self.cl = cl  # a transient (or diverging) lift must not drive the farfield
             self.flow.update_boundary_values()
         return cl
 
@@ -178,14 +180,20 @@ class SectionFlow:
         self.flow.refresh_farfield()
         t0 = time.perf_counter()
         self.flow.save_state()
+        cl_saved = self.cl
         try:
             report = self.flow.solve_steady(monitor=self._monitor, monitor_tol=self.case.cl_tol)
             converged, its = report.converged, report.iterations
         except ConvergenceError as exc:
             log.warning("alpha = %g deg: %s", alpha_deg, exc)
             self.flow.restore_state()
+            self.cl = cl_saved
+            self.flow.update_boundary_values()
             converged, its = False, -1
-        row = {"alpha_deg": self.alpha, **self.coefficients(), "converged": converged,
+        coeffs = self.coefficients()
+        if its < 0:  # diverged: the state is the previous angle's, its coefficients are not ours
+            coeffs = {k: float("nan") for k in coeffs}
+        row = {"alpha_deg": self.alpha, **coeffs, "converged": converged,
                "iterations": its, "wall_time_s": time.perf_counter() - t0}
         log.info("alpha %+6.2f deg: CL %+.4f CD %.5f CM %+.4f (%s, %d it, %.1f s)",
                  self.alpha, row["CL"], row["CD"], row["CM"],
