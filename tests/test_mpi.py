@@ -43,3 +43,21 @@ def test_rans_flow_serial_and_parallel_agree():
         results[name] = np.array(r["profile"]["cf"])
     rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"]).max()
     assert rel.max() < 1e-6, rel.max()
+
+
+@pytest.mark.mpi
+def test_section_polar_serial_and_parallel_agree():
+    """Laminar NACA 0012 at Re 1000 and 4 deg on the mirrored mesh: CL, CD, CM to 1e-6."""
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     aoa_deg=[4.0], model="laminar")
+    mesh = AirfoilMesh(farfield_chords=20, surface_cells=60, h_far=2.0)
+    results = {}
+    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+        row = SectionFlow(case, mesh, comm).solve(4.0)
+        assert row["converged"]
+        results[name] = np.array([row["CL"], row["CD"], row["CM"]])
+    rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
+    assert rel.max() < 1e-6, rel

@@ -326,15 +326,17 @@ class IncompressibleFlow:
         return fem.dirichletbc(g, [dofs_W[inflow], dofs_V[inflow]], self.W.sub(0))
 
     def _farfield_centre(self):
+        """Centre of the farfield's bounding box (the farfield is a circle about the body)."""
         b = self._farfield[0]
         x = self.mesh.geometry.x[:, : self.gdim]
         facets = self._facets(b.tag)
         nodes = dolfinx.mesh.entities_to_geometry(self.mesh, self.mesh.topology.dim - 1, facets)
-        local = x[nodes.ravel()] if len(facets) else np.zeros((0, self.gdim))
-        lo = self.mesh.comm.allreduce(local.min(axis=0) if len(local) else
-                                      np.full(self.gdim, np.inf), op=MPI.MIN)
-        hi = self.mesh.comm.allreduce(local.max(axis=0) if len(local) else
-                                      np.full(self.gdim, -np.inf), op=MPI.MAX)
+        local = x[nodes.ravel()]
+        lo_local = local.min(axis=0) if len(local) else np.full(self.gdim, np.inf)
+        hi_local = local.max(axis=0) if len(local) else np.full(self.gdim, -np.inf)
+        lo, hi = np.empty(self.gdim), np.empty(self.gdim)
+        self.mesh.comm.Allreduce(lo_local, lo, op=MPI.MIN)
+        self.mesh.comm.Allreduce(hi_local, hi, op=MPI.MAX)
         return 0.5 * (lo + hi)
 
     def refresh_farfield(self):
