@@ -78,16 +78,20 @@ def _machine() -> dict:
             "mpi_ranks": MPI.COMM_WORLD.size}
 
 
-def fluid(out: Path) -> None:
-    res = {"machine": _machine(), "naca0012_alpha10": naca0012(),
-           "naca0016_polar": naca0016(out)}
-    write_json(out / "bench_fluid.json", res)
-    if MPI.COMM_WORLD.rank == 0:
+def fluid(out: Path, cases: list[str]) -> None:
+    res = {"machine": _machine()}
+    if "naca0012" in cases:
+        res["naca0012_alpha10"] = naca0012()
+    if "naca0016" in cases:
+        res["naca0016_polar"] = naca0016(out)
+    write_json(out / f"bench_fluid_{'_'.join(cases)}.json", res)
+    if MPI.COMM_WORLD.rank == 0 and "naca0012" in cases:
         n = res["naca0012_alpha10"]
         print(f"naca0012 alpha 10 (SST, {n['num_dofs']} dofs, {MPI.COMM_WORLD.size} ranks): "
               f"{n['total_s']:.0f} s, {n['iterations']} iterations, CL {n['CL']:.4f} "
               f"({100 * n['CL_rel_error']:+.1f} %), CD {n['CD']:.5f} "
               f"({100 * n['CD_rel_error']:+.1f} %) (target < 600 s)")
+    if MPI.COMM_WORLD.rank == 0 and "naca0016" in cases:
         p = res["naca0016_polar"]
         print(f"naca0016 polar Re {p['reynolds']:.3g}, alpha 0..10: {p['total_s']:.0f} s")
 
@@ -96,11 +100,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/bench")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--fluid", action="store_true", help="run the flow benchmarks instead")
+    ap.add_argument("--fluid", nargs="*", choices=["naca0012", "naca0016"],
+                    help="run these flow benchmarks instead (none given: both)")
     args = ap.parse_args()
     setup_logging(-1)
-    if args.fluid:
-        fluid(Path(args.out))
+    if args.fluid is not None:
+        fluid(Path(args.out), args.fluid or ["naca0012", "naca0016"])
         return
     res = {"machine": _machine(), "solid_ramp": solid_ramp(args.repeats, "default")}
     write_json(Path(args.out) / "bench.json", res)

@@ -26,6 +26,11 @@ with the strong residual :math:`\mathbf r_M = \delta_t\mathbf u + \nabla\mathbf 
     \tau_M = \big(4/\Delta t^2 + \mathbf c\cdot G\mathbf c + C_I\nu_e^2\,G:G\big)^{-1/2},
     \qquad \tau_C = \frac{c_C}{\tau_M\,\mathrm{tr}\,G}.
 
+On a moving mesh, set the node positions and :attr:`IncompressibleFlow.mesh_velocity` before
+each step, the latter as the time scheme's derivative of the positions (BDF2:
+(3 x^{n+1} - 4 x^n + x^{n-1}) / (2 dt)): then a steady Poiseuille flow under an oscillating
+mesh converges at second order in dt (tests/test_ale.py).
+
 Pressure is kinematic (p / rho) and rho = 1: forces are per unit density and span unless a
 density is given to :meth:`IncompressibleFlow.forces`. The outlet term (backflow stabilisation)
 only acts where flow re-enters; elsewhere the outlet is traction-free ("do nothing").
