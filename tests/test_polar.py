@@ -29,6 +29,7 @@ def test_laminar_polar_contract(tmp_path):
     assert data["reynolds"] == pytest.approx(1000.0) and data["model"] == "laminar"
     assert data["rows"][0]["CD_viscous"] > data["rows"][0]["CD_pressure"] > 0
     assert (tmp_path / "polar.png").stat().st_size > 0
+    assert (tmp_path / "velocity.bp").is_dir()
 
 
 @pytest.mark.parametrize("args, name", [

@@ -1,8 +1,8 @@
 """NASA TMR zero-pressure-gradient flat plate (2DZP), incompressible, k-omega SST.
 
 TMR's domain: x in [-1/3, 2], y in [0, 1]; the plate (no-slip) starts at x = 0, upstream of
-it a symmetry plane; Re = 5e6 per unit length (U = 1, nu = 2e-7 here). The farfield top and
-the outflow are traction-free outlets (the boundary layer displaces fluid out through the top).
+it a symmetry plane; Re = 5e6 per unit length (U = 1, nu = 2e-7 here). The top y = 1 is a
+slip wall (a traction-free top diverged in every trial), the outflow a do-nothing outlet.
 Skin friction cf = 2 tau_w / (rho U^2) from the wall-normal velocity gradient.
 """
 
@@ -72,8 +72,8 @@ def plate_mesh(opts: PlateMesh, comm=MPI.COMM_WORLD):
     mesh = dolfinx.mesh.create_rectangle(comm, [np.array([0.0, 0.0]), np.array([1.0, 1.0])],
                                          [nx, opts.ny], dolfinx.mesh.CellType.triangle,
                                          diagonal=dolfinx.mesh.DiagonalType.left)
-    # x: the plate clustered at the leading edge (first cell 1e-3 of... ratio-based), upstream
-    # mirrored so that cells match at x = 0
+    # x: geometric growth from 2 mm cells at the leading edge, downstream over the plate and
+    # upstream over the symmetry plane; y: geometric growth from y1 at the wall
     dx_le = 2e-3
     x_plate = _geometric(opts.nx_plate, dx_le, X1)
     x_up = -_geometric(opts.nx_up, dx_le, -X0)[::-1]
@@ -97,8 +97,7 @@ def plate_mesh(opts: PlateMesh, comm=MPI.COMM_WORLD):
 
 
 def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.COMM_WORLD,
-               max_it: int = 400, top: str = "slip",
-               rans_settings: RANSSettings | None = None) -> dict:
+               max_it: int = 400, rans_settings: RANSSettings | None = None) -> dict:
     """Steady SST flat plate; cf(x) along the plate and cf at TMR's station x = 0.97.
 
     Args:
@@ -106,12 +105,8 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
         Re_per_m: Reynolds number per metre (U = 1 m/s, nu = 1 / Re).
         comm: communicator.
         max_it: pseudo time steps.
-        top: "slip" (u_y = 0) or "outlet" (traction-free) on y = 1. The outlet diverged in
-            every trial so far; slip is the default.
         rans_settings: settings of the k and omega solves.
     """
-    if top not in ("slip", "outlet"):
-        raise ParameterError("top", top, "slip or outlet")
     ref = benchmarks()["nasa_tmr"]["flat_plate_zpg"]
     opts = opts or PlateMesh()
     t0 = time.perf_counter()
@@ -123,10 +118,9 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
     settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
                             grad_div=BOUNDARY_LAYER_GRAD_DIV,
                             lag_tau=True, steady_rtol=1e-8, steady_max_it=max_it)
-    top_bc = Slip(TOP, 1) if top == "slip" else Outlet(TOP)
     flow = IncompressibleFlow(
         mesh, tags, nu, [Inlet(INLET, (U, 0.0)), Slip(SYMMETRY, 1), Wall(PLATE),
-                         top_bc, Outlet(OUTLET)], settings, turbulence=rans)
+                         Slip(TOP, 1), Outlet(OUTLET)], settings, turbulence=rans)
     flow.w.x.array[flow._V_to_W[0::2]] = U
     x_cf = np.linspace(0.05, 1.95, 39)
     report = flow.solve_steady(monitor=lambda: skin_friction(flow, np.array([ref["cf_x"]]),
@@ -138,7 +132,7 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
             "cf_rel_error": cf97 / ref["cf_sst_cfl3d"] - 1.0,
             "converged": report.converged, "iterations": report.iterations,
             "num_dofs": flow.num_dofs() + 2 * rans.S1.dofmap.index_map.size_global,
-            "cells": [opts.nx_up + opts.nx_plate, opts.ny], "y1_m": opts.y1_m, "top": top,
+            "cells": [opts.nx_up + opts.nx_plate, opts.ny], "y1_m": opts.y1_m,
             "wall_time_s": time.perf_counter() - t0,
             "profile": {"x": x_cf.tolist(), "cf": cf.tolist()},
             "history": report.history}

@@ -174,6 +174,18 @@ class SectionFlow:
         return {"CL": lift / (q * c), "CD": drag / (q * c), "CM": f["Mz"] / (q * c**2),
                 "CD_pressure": dp / (q * c), "CD_viscous": (drag - dp) / (q * c)}
 
+    def write_fields(self, out) -> None:
+        """The current flow as VTX (ParaView): velocity.bp, and turbulence.bp for SST."""
+        from pathlib import Path
+
+        from fsi.results import write_vtx
+
+        write_vtx(Path(out) / "velocity.bp", [self.flow.velocity()], t=self.alpha)
+        rans = self.flow.turbulence
+        if rans is not None:
+            write_vtx(Path(out) / "turbulence.bp", [rans.k, rans.W, rans.eddy_viscosity()],
+                      t=self.alpha)
+
     def solve(self, alpha_deg: float) -> dict:
         """Converge the flow at ``alpha_deg`` from the current state."""
         self.alpha = float(alpha_deg)
@@ -203,7 +215,11 @@ class SectionFlow:
 
 def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
               comm=MPI.COMM_WORLD) -> list[dict]:
-    """Run the polar, write ``polar.csv``, ``polar.json`` and ``polar.png`` into ``out``."""
+    """Run the polar, write ``polar.csv``, ``polar.json`` and ``polar.png`` into ``out``.
+
+    The fields of the last angle solved (the largest |alpha|) go to ``velocity.bp`` (and
+    ``turbulence.bp``: k, ln omega, nu_t for SST).
+    """
     from pathlib import Path
 
     out = Path(out)
@@ -214,6 +230,7 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
              section.flow.num_dofs(), section.first_cell_m)
     rows = [section.solve(a) for a in sorted(case.aoa_deg, key=abs)]
     rows.sort(key=lambda r: r["alpha_deg"])
+    section.write_fields(out)
     write_csv(out / "polar.csv", COLUMNS, [[r[k] for k in COLUMNS] for r in rows], comm)
     write_json(out / "polar.json", {
         "rows": rows, "num_dofs": section.flow.num_dofs(),
