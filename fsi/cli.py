@@ -78,14 +78,26 @@ def _bench(args) -> int:
 
 
 def _polar(args) -> int:
-    from fsi.fluid.airfoil import AirfoilMesh
-    from fsi.fluid.polar import PolarCase, parse_aoa, run_polar
+    from fsi.config import read_case
+    from fsi.fluid.polar import CASE_TABLES, parse_aoa, run_polar
 
-    case = PolarCase(profile=args.profile, chord_m=args.chord, speed_m_s=args.speed,
-                     reynolds=args.reynolds or 0.0, nu_m2_s=args.nu, aoa_deg=parse_aoa(args.aoa),
-                     model=args.model, closed_te=args.closed_te, max_iterations=args.max_it)
-    mesh = AirfoilMesh(farfield_chords=args.farfield, surface_cells=args.surface_cells)
-    rows = run_polar(case, args.out, mesh)
+    parts = read_case(args.case, CASE_TABLES) if args.case else {
+        name: cls() for name, cls in CASE_TABLES.items()}
+    polar, mesh = parts["polar"], parts["mesh"]
+    overrides = {"profile": args.profile, "chord_m": args.chord, "speed_m_s": args.speed,
+                 "reynolds": args.reynolds, "nu_m2_s": args.nu, "model": args.model,
+                 "closed_te": args.closed_te, "max_iterations": args.max_it,
+                 "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
+    for key, value in overrides.items():
+        if value is not None:
+            setattr(polar, key, value)
+    for key, value in {"farfield_chords": args.farfield,
+                       "surface_cells": args.surface_cells}.items():
+        if value is not None:
+            setattr(mesh, key, value)
+    polar.__post_init__()
+    mesh.__post_init__()
+    rows = run_polar(polar, args.out, mesh)
     return 0 if all(r["converged"] for r in rows) else 3
 
 
@@ -106,18 +118,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_solid)
 
     p = sub.add_parser("polar", help="steady polar of a 2D section (CL, CD, CM against alpha)")
-    p.add_argument("--profile", default="naca0016", help="naca#### or a Selig .dat file")
-    p.add_argument("--chord", type=float, default=0.23, help="chord [m]")
-    p.add_argument("--speed", type=float, default=0.40, help="freestream speed [m/s]")
+    p.add_argument("--profile", help="naca#### or a Selig .dat file (default naca0016)")
+    p.add_argument("--chord", type=float, help="chord [m] (default 0.23)")
+    p.add_argument("--speed", type=float, help="freestream speed [m/s] (default 0.40)")
     p.add_argument("--reynolds", type=float, help="Reynolds number (overrides --speed)")
-    p.add_argument("--nu", type=float, default=1.0e-6, help="kinematic viscosity [m^2/s]")
-    p.add_argument("--aoa", default="0:4:2", help="angles [deg]: start:stop:step or a,b,c")
-    p.add_argument("--model", default="sst", help="sst or laminar")
-    p.add_argument("--closed-te", action=argparse.BooleanOptionalAction, default=True,
+    p.add_argument("--nu", type=float, help="kinematic viscosity [m^2/s] (default 1.0e-6)")
+    p.add_argument("--aoa", help="angles [deg]: start:stop:step or a,b,c (default 0,2,4)")
+    p.add_argument("--model", help="sst (default) or laminar")
+    p.add_argument("--closed-te", action=argparse.BooleanOptionalAction, default=None,
                    help="sharp trailing edge (default) or the open NACA one")
-    p.add_argument("--farfield", type=float, default=50.0, help="farfield radius [chords], >= 5")
-    p.add_argument("--surface-cells", type=int, default=120, help="cells per surface")
-    p.add_argument("--max-it", type=int, default=300, help="pseudo time steps per angle")
+    p.add_argument("--farfield", type=float, help="farfield radius [chords], >= 5 (default 50)")
+    p.add_argument("--surface-cells", type=int, help="cells per surface (default 120)")
+    p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 300)")
+    p.add_argument("--case", help="case file (TOML, tables [polar] and [mesh]); the resolved "
+                   "case is written to OUT/case.toml with the results")
     p.add_argument("--out", required=True, help="results directory")
     _common(p)
     p.set_defaults(run=_polar)

@@ -30,6 +30,20 @@ def test_laminar_polar_contract(tmp_path):
     assert data["rows"][0]["CD_viscous"] > data["rows"][0]["CD_pressure"] > 0
     assert (tmp_path / "polar.png").stat().st_size > 0
     assert (tmp_path / "velocity.bp").is_dir()
+    import tomllib
+
+    case = tomllib.loads((tmp_path / "case.toml").read_text())
+    assert case["polar"]["profile"] == "naca0012" and case["polar"]["model"] == "laminar"
+    assert case["mesh"]["farfield_chords"] == 20 and len(case["results"]["CL"]) == 2
+
+
+def test_case_file_is_read_and_checked(tmp_path):
+    """A case file sets the polar; an unknown key is refused naming it (exit 2)."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[polar]\nprofile = "naca0012"\nspeed = 3.0\n')
+    run = subprocess.run(CMD + ["--case", str(bad), "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert run.returncode == 2 and "polar.speed" in run.stderr, run.stderr
 
 
 @pytest.mark.parametrize("args, name", [

@@ -99,6 +99,10 @@ def parse_aoa(text: str) -> list[float]:
         raise ParameterError("--aoa", text, "start:stop:step with step > 0, or a,b,c") from None
 
 
+CASE_TABLES = {"polar": PolarCase, "mesh": AirfoilMesh}
+"""Tables of a polar case file (``fsi polar --case FILE``)."""
+
+
 class SectionFlow:
     """The flow around one section mesh with a rotatable freestream."""
 
@@ -232,6 +236,12 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
     rows.sort(key=lambda r: r["alpha_deg"])
     section.write_fields(out)
     write_csv(out / "polar.csv", COLUMNS, [[r[k] for k in COLUMNS] for r in rows], comm)
+    if comm.rank == 0:
+        from fsi.config import write_case
+
+        write_case(out / "case.toml", {"polar": case, "mesh": mesh_opts or AirfoilMesh()},
+                   {k: [v if isinstance(v, (bool, int)) else float(v)
+                        for v in (r[k] for r in rows)] for k in COLUMNS})
     write_json(out / "polar.json", {
         "rows": rows, "num_dofs": section.flow.num_dofs(),
         "num_cells": section.mesh.topology.index_map(2).size_global,
