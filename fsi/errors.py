@@ -19,5 +19,15 @@ class ParameterError(ValueError):
         super().__init__(msg)
 
 
+def check_ranges(where: str, obj, checks: dict[str, tuple[bool, str]]) -> None:
+    """Raise a ParameterError for the first ``name: (ok, allowed)`` of ``checks`` that fails.
+
+    The parameter is named ``where.name`` and its value read from ``obj``.
+    """
+    for name, (ok, allowed) in checks.items():
+        if not ok:
+            raise ParameterError(f"{where}.{name}", getattr(obj, name), allowed)
+
+
 class ConvergenceError(RuntimeError):
     """A nonlinear solve failed for good (CLI exit code 3); what converged is kept by the caller."""

@@ -54,12 +54,11 @@ def _most_inside(mesh, cells: np.ndarray, point: np.ndarray) -> int:
     X = mesh.geometry.x[nodes][:, :, :gdim]  # (nc, tdim + 1, gdim)
     T = np.transpose(X[:, 1:] - X[:, :1], (0, 2, 1))  # (nc, gdim, tdim)
     rhs = point[:gdim] - X[:, 0]
-    lam = np.linalg.lstsq if gdim != tdim else None
-    if lam is None:
+    if gdim == tdim:
         bary = np.linalg.solve(T, rhs[..., None])[..., 0]
-    else:
-        bary = np.array([np.linalg.lstsq(t, r, rcond=None)[0] for t, r in zip(T, rhs,
-                                                                              strict=True)])
+    else:  # a manifold cell: least-squares reference coordinates
+        bary = np.array([np.linalg.lstsq(t, r, rcond=None)[0]
+                         for t, r in zip(T, rhs, strict=True)])
     weights = np.column_stack([1.0 - bary.sum(axis=1), bary])
     return int(cells[np.argmax(weights.min(axis=1))])
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from fsi.errors import ParameterError
+from fsi.errors import ParameterError, check_ranges
 from fsi.geometry.meshing import mesh_from_gmsh
 from fsi.geometry.naca import Profile, naca4
 
@@ -67,9 +67,7 @@ class AirfoilMesh:
             "h_far": (0 < self.h_far <= self.farfield_chords, "(0, farfield_chords]"),
             "bump": (0 < self.bump <= 1, "(0, 1]"),
         }
-        for name, (ok, allowed) in checks.items():
-            if not ok:
-                raise ParameterError(f"mesh.{name}", getattr(self, name), allowed)
+        check_ranges("mesh", self, checks)
 
 
 def check_profile(profile: Profile) -> None:

@@ -123,11 +123,11 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
                          Slip(TOP, 1), Outlet(OUTLET)], settings, turbulence=rans)
     flow.w.x.array[flow._V_to_W[0::2]] = U
     x_cf = np.linspace(0.05, 1.95, 39)
-    report = flow.solve_steady(monitor=lambda: skin_friction(flow, np.array([ref["cf_x"]]),
-                                                             U)[0],
+    skin_friction = SkinFriction(flow, U)
+    report = flow.solve_steady(monitor=lambda: skin_friction(np.array([ref["cf_x"]]))[0],
                                monitor_tol=1e-7)
-    cf = skin_friction(flow, x_cf, U)
-    cf97 = skin_friction(flow, np.array([ref["cf_x"]]), U)[0]
+    cf = skin_friction(x_cf)
+    cf97 = skin_friction(np.array([ref["cf_x"]]))[0]
     return {"cf_x": ref["cf_x"], "cf": cf97, "cf_ref": ref["cf_sst_cfl3d"],
             "cf_rel_error": cf97 / ref["cf_sst_cfl3d"] - 1.0,
             "converged": report.converged, "iterations": report.iterations,
@@ -138,10 +138,21 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
             "history": report.history}
 
 
-def skin_friction(flow: IncompressibleFlow, x: np.ndarray, U: float) -> np.ndarray:
-    """Cf = 2 nu du/dy / U^2 on the wall y = 0 at the stations x (P2 gradient, exact in DG1)."""
-    u, _ = ufl.split(flow.w)
-    DG1 = fem.functionspace(flow.mesh, ("Discontinuous Lagrange", flow.settings.degree - 1))
-    tau = fem.Function(DG1)
-    tau.interpolate(fem.Expression(flow.nu * u[0].dx(1), DG1.element.interpolation_points))
-    return 2.0 * evaluate(tau, np.column_stack([x, np.zeros_like(x)]))[:, 0] / U**2
+class SkinFriction:
+    """cf = 2 nu du/dy / U^2 on the wall y = 0 (P2 gradient, exact in DG1).
+
+    The DG1 space and the compiled expression are built once: the flat plate monitors cf(0.97)
+    in every pseudo step.
+    """
+
+    def __init__(self, flow: IncompressibleFlow, U: float):
+        u, _ = ufl.split(flow.w)
+        DG1 = fem.functionspace(flow.mesh, ("Discontinuous Lagrange", flow.settings.degree - 1))
+        self._tau = fem.Function(DG1)
+        self._expr = fem.Expression(flow.nu * u[0].dx(1), DG1.element.interpolation_points)
+        self._scale = 2.0 / U**2
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Cf at the stations x (on every rank)."""
+        self._tau.interpolate(self._expr)
+        return self._scale * evaluate(self._tau, np.column_stack([x, np.zeros_like(x)]))[:, 0]

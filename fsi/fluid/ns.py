@@ -56,7 +56,7 @@ from dolfinx.fem import petsc as fem_petsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fsi.errors import ConvergenceError, ParameterError
+from fsi.errors import ConvergenceError, ParameterError, check_ranges
 
 log = logging.getLogger("fsi.fluid")
 
@@ -115,10 +115,9 @@ class FlowSettings:
             "steady_max_it": (self.steady_max_it >= 1, ">= 1"),
             "newton_rtol": (0 < self.newton_rtol < 1, "(0, 1)"),
             "newton_max_it": (self.newton_max_it >= 1, ">= 1"),
+            "quadrature_degree": (self.quadrature_degree >= 0, ">= 0 (0: 2 degree + 1)"),
         }
-        for name, (ok, allowed) in checks.items():
-            if not ok:
-                raise ParameterError(f"flow.{name}", getattr(self, name), allowed)
+        check_ranges("flow", self, checks)
 
 
 # -- boundary conditions --------------------------------------------------------------------
@@ -388,7 +387,6 @@ class IncompressibleFlow:
         # pseudo time step CFL * tau_M(u^n) (steady) or the physical step (unsteady)
         c_n = u_n - self.mesh_velocity
         inv_dt = self._inv_dt + self._inv_cfl / tau_m(c_n, unsteady=False)
-        self._inv_dt_expr = inv_dt
         dudt = (a0 * u - a1 * u_n - a2 * u_nn) * inv_dt
         qdeg = s.quadrature_degree or 2 * s.degree + 1
         dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": qdeg})
@@ -421,6 +419,7 @@ class IncompressibleFlow:
         self.A = fem_petsc.create_matrix(self.J)
         self.b = fem_petsc.create_vector(self.W)
         self._b_raw = fem_petsc.create_vector(self.W)
+        self._force_cache = {}
         self.dw = fem_petsc.create_vector(self.W)
         ksp = PETSc.KSP().create(self.mesh.comm)
         ksp.setOptionsPrefix(prefix)
@@ -612,44 +611,54 @@ class IncompressibleFlow:
             dict with Fx, Fy, Mz (total), Fx_pressure, Fy_pressure, Mz_pressure [N/m for
             rho in kg/m^3].
         """
+        dofs, pressure_forms, point = self._force_data(tag)
+        point.value[:] = np.asarray(moment_point, dtype=float)[: self.gdim]
         self._residual_raw()
-        fdim = self.mesh.topology.dim - 1
-        facets = self._facets(tag)
-        x0 = np.asarray(moment_point, dtype=float)
         b = self._b_raw.array_r
         F = np.zeros(self.gdim)
         M = 0.0
-        nown = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
-        xs = []
-        for i in range(self.gdim):
-            Vi, map_i = self.W.sub(0).sub(i).collapse()
-            dofs = fem.locate_dofs_topological((self.W.sub(0).sub(i), Vi), fdim, facets)
-            dW, dV = dofs
-            own = dW < nown
-            dW, dV = dW[own], dV[own]
+        for i, (Vi, dW, dV) in enumerate(dofs):
             react = -b[dW]
             F[i] = react.sum()
-            xs.append((Vi.tabulate_dof_coordinates()[dV, :2] - x0, react))
-        if self.gdim == 2:
-            (rx, fx), (ry, fy) = xs
-            M = -np.sum(rx[:, 1] * fx) + np.sum(ry[:, 0] * fy)
+            if self.gdim == 2:  # Mz = sum (x - x0) Fy - (y - y0) Fx
+                r = Vi.tabulate_dof_coordinates()[dV, :2] - point.value
+                M += np.sum(r[:, 0] * react) if i == 1 else -np.sum(r[:, 1] * react)
         comm = self.mesh.comm
         F = comm.allreduce(F, op=MPI.SUM) * rho
         M = comm.allreduce(M, op=MPI.SUM) * rho
+        Fp = [rho * comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) for f in pressure_forms]
+        return {"Fx": F[0], "Fy": F[1], "Mz": M, "Fx_pressure": Fp[0], "Fy_pressure": Fp[1],
+                "Mz_pressure": Fp[2] if self.gdim == 2 else 0.0}
+
+    def _force_data(self, tag: int):
+        """Wall dofs and compiled pressure-force forms of a boundary tag, built once.
+
+        The owned wall dofs of each velocity component, and the pressure-force and
+        pressure-moment forms (the moment point a Constant). Forces are monitored every
+        iteration of a polar: collapsing spaces, locating dofs and compiling forms there each
+        time would dominate the monitor's cost.
+        """
+        if tag in self._force_cache:
+            return self._force_cache[tag]
+        fdim = self.mesh.topology.dim - 1
+        facets = self._facets(tag)
+        nown = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+        dofs = []
+        for i in range(self.gdim):
+            Vi, _ = self.W.sub(0).sub(i).collapse()
+            dW, dV = fem.locate_dofs_topological((self.W.sub(0).sub(i), Vi), fdim, facets)
+            own = dW < nown
+            dofs.append((Vi, dW[own], dV[own]))
         # pressure part: the fluid's outward normal n points into the body
         _, p = ufl.split(self.w)
-        ds = self._ds(tag)
-        x = ufl.SpatialCoordinate(self.mesh)
-        Fp = [comm.allreduce(fem.assemble_scalar(fem.form(p * self._n[i] * ds)), op=MPI.SUM)
-              for i in range(self.gdim)]
-        r = x - ufl.as_vector(x0[: self.gdim])
-        Mp = 0.0
+        ds, n = self._ds(tag), self._n
+        point = fem.Constant(self.mesh, np.zeros(self.gdim, dtype=PETSc.ScalarType))
+        forms = [fem.form(p * n[i] * ds) for i in range(self.gdim)]
         if self.gdim == 2:
-            Mp = comm.allreduce(fem.assemble_scalar(fem.form(
-                p * (r[0] * self._n[1] - r[1] * self._n[0]) * ds)), op=MPI.SUM)
-        out = {"Fx": F[0], "Fy": F[1], "Mz": M,
-               "Fx_pressure": rho * Fp[0], "Fy_pressure": rho * Fp[1], "Mz_pressure": rho * Mp}
-        return out
+            r = ufl.SpatialCoordinate(self.mesh) - point
+            forms.append(fem.form(p * (r[0] * n[1] - r[1] * n[0]) * ds))
+        self._force_cache[tag] = (dofs, forms, point)
+        return self._force_cache[tag]
 
     def _residual_raw(self):
         """Assemble the residual without boundary conditions (for reactions).

@@ -74,6 +74,8 @@ class PolarCase:
                 raise ParameterError("aoa_deg", a, "[-30, 30] deg")
         if self.max_iterations < 1:
             raise ParameterError("max_iterations", self.max_iterations, ">= 1")
+        if not self.cl_tol > 0:
+            raise ParameterError("cl_tol", self.cl_tol, "> 0")
 
     @property
     def speed(self) -> float:

@@ -37,7 +37,7 @@ from dolfinx.fem import petsc as fem_petsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fsi.errors import ConvergenceError, ParameterError
+from fsi.errors import ConvergenceError, ParameterError, check_ranges
 from fsi.fluid.ns import Farfield, Inlet, Wall, farfield_dirichlet_mask
 from fsi.fluid.walldistance import wall_distance
 
@@ -85,15 +85,17 @@ class RANSSettings:
     release_factor: float = 0.85
 
     def __post_init__(self):
-        for name, ok, allowed in (("C_I", self.C_I > 0, "> 0"),
-                                  ("max_dW", self.max_dW > 0, "> 0"),
-                                  ("k_min_factor", self.k_min_factor > 0, "> 0"),
-                                  ("d_floor_factor", 0 < self.d_floor_factor <= 1, "(0, 1]"),
-                                  ("rtol", 0 < self.rtol < 1, "(0, 1)"),
-                                  ("cfl_max", self.cfl_max > 0, "> 0"),
-                                  ("release_factor", 0 <= self.release_factor < 1, "[0, 1)")):
-            if not ok:
-                raise ParameterError(f"rans.{name}", getattr(self, name), allowed)
+        check_ranges("rans", self, {
+            "C_I": (self.C_I > 0, "> 0"),
+            "max_dW": (self.max_dW > 0, "> 0"),
+            "k_min_factor": (self.k_min_factor > 0, "> 0"),
+            "d_floor_factor": (0 < self.d_floor_factor <= 1, "(0, 1]"),
+            "rtol": (0 < self.rtol < 1, "(0, 1)"),
+            "cfl_max": (self.cfl_max > 0, "> 0"),
+            "initial_viscosity_ratio": (self.initial_viscosity_ratio >= 0, ">= 0"),
+            "frozen_iterations": (self.frozen_iterations >= 0, ">= 0"),
+            "release_factor": (0 <= self.release_factor < 1, "[0, 1)"),
+        })
 
 
 class RANSSolver:
@@ -137,6 +139,7 @@ class RANSSolver:
         self._prefix = prefix
         self.last_update = {"dW": np.inf, "dk": np.inf}
         self._cfl = fem.Constant(mesh, PETSc.ScalarType(5.0))
+        self._calls = 0  # outer iterations seen (the frozen start counts them)
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -219,7 +222,6 @@ class RANSSolver:
             bc.set(self.k.x.array)
         for bc in self._bcs_W:
             bc.set(self.W.x.array)
-        self.k.x.array[wall_dofs] = 0.0
         # linear algebra
         self._Ak = fem_petsc.create_matrix(self._ak)
         self._bk = fem_petsc.create_vector(self.S1)
@@ -265,7 +267,7 @@ class RANSSolver:
 
     def step(self, flow, cfl: float):
         """One outer iteration of k and W with the flow's current velocity."""
-        self._calls = getattr(self, "_calls", 0) + 1
+        self._calls += 1
         if self._calls <= self.settings.frozen_iterations:
             self.last_update = {"dW": np.inf, "dk": np.inf}
             return
@@ -328,7 +330,7 @@ class RANSSolver:
 
     def frozen(self) -> bool:
         """True while k and W are frozen or the eddy-viscosity floor is still being released."""
-        return getattr(self, "_calls", 0) <= self.settings.frozen_iterations or \
+        return self._calls <= self.settings.frozen_iterations or \
             float(self._floor.value) > 0.0
 
     def converged(self) -> bool:
