@@ -41,8 +41,18 @@ def _solid(args) -> int:
 BENCH_MESHES = {"coarse": (0.04, 0.008), "default": (0.02, 0.004), "fine": (0.01, 0.002)}
 
 
+BENCH_CASES = {"schaefer-turek": ("2d-1", "2d-2"), "turek-hron": ("csm1", "cfd1", "fsi1")}
+
+
 def _bench(args) -> int:
     from pathlib import Path
+
+    from fsi.errors import ParameterError
+
+    if args.case not in BENCH_CASES[args.benchmark]:
+        raise ParameterError("case", args.case, "|".join(BENCH_CASES[args.benchmark]))
+    if args.benchmark == "turek-hron":
+        return _turek_hron(args)
 
     from fsi.fluid.benchmarks import CylinderMesh, schaefer_turek_2d1, schaefer_turek_2d2
     from fsi.plotting import plot_curves
@@ -60,8 +70,6 @@ def _bench(args) -> int:
         ok = res["converged"]
     else:
         if not 0 < args.dt <= 0.02:
-            from fsi.errors import ParameterError
-
             raise ParameterError("--dt", args.dt, "(0, 0.02] s")
         res = schaefer_turek_2d2(mesh, dt_s=args.dt, t_end_s=args.t_end)
         log.info("Schaefer-Turek 2D-2 (%d dofs, dt %.4g s): St %.4f (range %s), cD_max %.4f, "
@@ -75,6 +83,47 @@ def _bench(args) -> int:
     res["mesh"] = args.mesh
     write_json(out / "result.json", res)
     return 0 if ok else 3
+
+
+def _turek_hron(args) -> int:
+    from pathlib import Path
+
+    from fsi.coupling.accelerators import CouplingSettings
+    from fsi.coupling.turek_hron import TurekHronMesh, cfd1, csm1, fsi1
+    from fsi.plotting import plot_curves
+    from fsi.results import write_json
+
+    mesh = TurekHronMesh.preset(args.mesh)
+    out = Path(args.out)
+    if args.case == "csm1":
+        res = csm1(mesh)
+        log.info("CSM1 (%d solid dofs): ux_A %.5g mm (%+.2f %%), uy_A %.5g mm (%+.2f %%)",
+                 res["solid_dofs"], 1e3 * res["ux_A_m"], 100 * res["ux_A_rel_error"],
+                 1e3 * res["uy_A_m"], 100 * res["uy_A_rel_error"])
+    elif args.case == "cfd1":
+        res = cfd1(mesh)
+        log.info("CFD1 (%d fluid dofs): drag %.5g (%+.3f %%), lift %.5g (%+.2f %%)",
+                 res["fluid_dofs"], res["drag"], 100 * res["drag_rel_error"], res["lift"],
+                 100 * res["lift_rel_error"])
+    else:
+        coupling = CouplingSettings(accelerator=args.accelerator, omega=args.omega,
+                                    max_iterations=args.max_it, rel_tol=args.tol)
+        res = fsi1(mesh, coupling)
+        log.info("FSI1 (%d fluid + %d solid dofs, %s): %d coupling iterations; ux_A %.5g mm "
+                 "(%+.2f %%), uy_A %.5g mm (%+.2f %%), drag %.5g (%+.3f %%), lift %.5g "
+                 "(%+.2f %%)", res["fluid_dofs"], res["solid_dofs"], args.accelerator,
+                 res["coupling_iterations"], 1e3 * res["ux_A_m"],
+                 100 * res["ux_A_m_rel_error"], 1e3 * res["uy_A_m"],
+                 100 * res["uy_A_m_rel_error"], res["drag"], 100 * res["drag_rel_error"],
+                 res["lift"], 100 * res["lift_rel_error"])
+        hist = res["history"]
+        plot_curves(out / "residuals.png", [h["iteration"] for h in hist],
+                    [{"y": [h["relative"] for h in hist], "ylabel": "|r| / |x~|",
+                      "log": True}], "coupling iteration",
+                    title=f"Turek-Hron FSI1, {args.accelerator}")
+    res["mesh"] = args.mesh
+    write_json(out / "result.json", res)
+    return 0 if res.get("converged", True) else 3
 
 
 def _polar(args) -> int:
@@ -136,13 +185,23 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.set_defaults(run=_polar)
 
-    p = sub.add_parser("bench", help="laminar flow benchmarks (Schaefer-Turek 1996)")
-    p.add_argument("benchmark", choices=["schaefer-turek"])
-    p.add_argument("case", choices=["2d-1", "2d-2"], help="2d-1 steady Re 20, 2d-2 Re 100")
+    p = sub.add_parser("bench", help="benchmarks: Schaefer-Turek 1996 (flow), Turek-Hron 2006 "
+                       "(solid, flow, FSI)")
+    p.add_argument("benchmark", choices=list(BENCH_CASES))
+    p.add_argument("case", help="schaefer-turek: 2d-1 (steady Re 20) | 2d-2 (Re 100); "
+                   "turek-hron: csm1 (flap under gravity) | cfd1 (rigid, Re 20) | fsi1 "
+                   "(steady FSI, Re 20)")
     p.add_argument("--mesh", choices=list(BENCH_MESHES), default="default",
-                   help="cell size far/at the cylinder: coarse 40/8, default 20/4, fine 10/2 mm")
+                   help="schaefer-turek: cell size far/at the cylinder coarse 40/8, default "
+                   "20/4, fine 10/2 mm; turek-hron: fluid far/at the body/solid coarse "
+                   "40/6/5, default 20/3/2.5, fine 10/1.5/1.25 mm")
     p.add_argument("--dt", type=float, default=0.005, help="2d-2 time step [s], (0, 0.02]")
     p.add_argument("--t-end", type=float, default=8.0, help="2d-2 end time [s]")
+    p.add_argument("--accelerator", default="iqn-ils", help="fsi1: constant|aitken|iqn-ils")
+    p.add_argument("--omega", type=float, default=0.5, help="fsi1: relaxation factor (0, 1]")
+    p.add_argument("--max-it", type=int, default=50, help="fsi1: coupling iterations, >= 1")
+    p.add_argument("--tol", type=float, default=1e-8,
+                   help="fsi1: relative interface residual |r|/|x~| to reach, (0, 1)")
     p.add_argument("--out", required=True, help="results directory")
     _common(p)
     p.set_defaults(run=_bench)

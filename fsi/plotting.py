@@ -29,13 +29,19 @@ def plot_profiles(path, profiles: list[dict], title: str = "") -> None:
 
 
 def plot_curves(path, x, curves: list[dict], xlabel: str, title: str = "") -> None:
-    """One panel per curve: dicts with ``y``, ``ylabel``, optional ``ref_x``, ``ref_y``."""
+    """One panel per curve.
+
+    Curves are dicts with ``y``, ``ylabel``, optional ``ref_x``, ``ref_y``, ``log``
+    (logarithmic y axis).
+    """
     fig, axes = plt.subplots(1, len(curves), figsize=(4 * len(curves), 3.3))
     for ax, c in zip(axes if len(curves) > 1 else [axes], curves, strict=True):
         ax.plot(x, c["y"], "o-", label=c.get("label", "fsi"))
         if "ref_y" in c:
             ax.plot(c["ref_x"], c["ref_y"], "s--", label=c.get("ref_label", "reference"))
             ax.legend(fontsize=7)
+        if c.get("log"):
+            ax.set_yscale("log")
         ax.set_xlabel(xlabel)
         ax.set_ylabel(c["ylabel"])
         ax.grid(alpha=0.3)

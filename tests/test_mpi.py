@@ -61,3 +61,18 @@ def test_section_polar_serial_and_parallel_agree():
         results[name] = np.array([row["CL"], row["CD"], row["CM"]])
     rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
     assert rel.max() < 1e-6, rel
+
+
+@pytest.mark.mpi
+def test_turek_hron_fsi1_serial_and_parallel_agree():
+    """Coupled FSI1 (coarse meshes, IQN-ILS to 1e-8): uy_A, drag, lift on 1 and 2 ranks."""
+    from fsi.coupling.accelerators import CouplingSettings
+    from fsi.coupling.turek_hron import TurekHronMesh, fsi1
+
+    results = {}
+    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+        r = fsi1(TurekHronMesh.preset("coarse"), CouplingSettings("iqn-ils"), comm=comm)
+        assert r["converged"]
+        results[name] = np.array([r["ux_A_m"], r["uy_A_m"], r["drag"], r["lift"]])
+    rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
+    assert rel.max() < 1e-6, rel

@@ -270,6 +270,9 @@ class IncompressibleFlow:
     # -- set-up ---------------------------------------------------------------------------
 
     def _facets(self, tag):
+        """Facets of one tag or of a tuple of tags (their union)."""
+        if isinstance(tag, (tuple, list)):
+            return np.unique(np.concatenate([self.facet_tags.find(t) for t in tag]))
         return self.facet_tags.find(tag)
 
     def _build_bcs(self):
@@ -629,6 +632,36 @@ class IncompressibleFlow:
         Fp = [rho * comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) for f in pressure_forms]
         return {"Fx": F[0], "Fy": F[1], "Mz": M, "Fx_pressure": Fp[0], "Fy_pressure": Fp[1],
                 "Mz_pressure": Fp[2] if self.gdim == 2 else 0.0}
+
+    def wall_nodes(self, tags) -> tuple[np.ndarray, np.ndarray]:
+        """Owned velocity nodes on the boundary ``tags`` (a tag or a tuple of tags).
+
+        Returns:
+            (current coordinates (n, gdim) [m], indices into the mixed
+            state (n, gdim)), the node order of :meth:`nodal_forces`.
+        """
+        key = ("nodes", tuple(np.atleast_1d(tags)))
+        if key not in self._force_cache:
+            fdim = self.mesh.topology.dim - 1
+            bs = self.gdim
+            nodes = fem.locate_dofs_topological(self.V, fdim, self._facets(key[1]))
+            nodes = nodes[nodes < self.V.dofmap.index_map.size_local]
+            in_W = np.asarray(self._V_to_W).ravel()[(nodes[:, None] * bs + np.arange(bs)).ravel()]
+            in_W = in_W.reshape(-1, bs)
+            self._force_cache[key] = (nodes, in_W)
+        nodes, in_W = self._force_cache[key]
+        points = self.V.tabulate_dof_coordinates()[nodes, : self.gdim]
+        return points, in_W
+
+    def nodal_forces(self, tags, rho: float = 1.0) -> np.ndarray:
+        """Force on each owned wall node of ``tags`` (:meth:`wall_nodes` order), (n, gdim) [N/m].
+
+        The reaction of the discrete momentum equation: the consistent nodal forces whose sum is
+        the force of :meth:`forces`.
+        """
+        _, in_W = self.wall_nodes(tags)
+        self._residual_raw()
+        return -rho * self._b_raw.array_r[in_W]
 
     def _force_data(self, tag: int):
         """Wall dofs and compiled pressure-force forms of a boundary tag, built once.

@@ -11,6 +11,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 
+import dolfinx
 import numpy as np
 from mpi4py import MPI
 
@@ -105,15 +106,42 @@ CASE_TABLES = {"polar": PolarCase, "mesh": AirfoilMesh}
 """Tables of a polar case file (``fsi polar --case FILE``)."""
 
 
+SOFT_WALL = 3
+"""Facet tag of the part of the wall aft of ``soft_from_x_m`` (the coupling moves it)."""
+
+
+def _split_wall(mesh, tags, x_m: float):
+    """The facet tags with the wall facets whose midpoint lies aft of x_m retagged SOFT_WALL."""
+    fdim = mesh.topology.dim - 1
+    values = tags.values.copy()
+    wall = np.nonzero(values == WALL)[0]
+    mid = dolfinx.mesh.compute_midpoints(mesh, fdim, tags.indices[wall])
+    values[wall[mid[:, 0] > x_m]] = SOFT_WALL
+    return dolfinx.mesh.meshtags(mesh, fdim, tags.indices, values)
+
+
 class SectionFlow:
-    """The flow around one section mesh with a rotatable freestream."""
+    """The flow around one section mesh with a rotatable freestream.
+
+    Args:
+        case: section, flow and solver limits.
+        mesh_opts: the O-mesh.
+        comm: communicator.
+        profile: the section's outer profile (default: ``case.profile``).
+        soft_from_x_m: if given, the wall aft of this x [m] gets the tag :data:`SOFT_WALL`
+            (the deformable part of a soft wing); forces are always on the whole wall.
+    """
 
     def __init__(self, case: PolarCase, mesh_opts: AirfoilMesh | None = None,
-                 comm=MPI.COMM_WORLD, profile=None):
+                 comm=MPI.COMM_WORLD, profile=None, soft_from_x_m: float | None = None):
         self.case = case
         self.profile = profile or profile_from_name(case.profile, case.chord_m, case.closed_te)
         data, self.first_cell_m = airfoil_mesh(self.profile, case.Re, mesh_opts, comm)
         self.mesh, self.tags = data.mesh, data.facet_tags
+        self.walls = (WALL,)
+        if soft_from_x_m is not None:
+            self.tags = _split_wall(self.mesh, self.tags, soft_from_x_m)
+            self.walls = (WALL, SOFT_WALL)
         self.alpha = 0.0
         self.cl = 0.0
         self._calls = 0
@@ -139,7 +167,8 @@ class SectionFlow:
                                     grad_div=BOUNDARY_LAYER_GRAD_DIV, lag_tau=True,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations)
         self.flow = IncompressibleFlow(
-            self.mesh, self.tags, nu, [Wall(WALL), Farfield(FARFIELD, self._freestream)],
+            self.mesh, self.tags, nu,
+            [*(Wall(t) for t in self.walls), Farfield(FARFIELD, self._freestream)],
             settings, turbulence=turbulence)
         self.flow.w.x.array[self.flow._V_to_W[0::2]] = U
 
@@ -171,7 +200,8 @@ class SectionFlow:
 
     def coefficients(self) -> dict:
         c, U = self.case.chord_m, self.case.speed
-        f = self.flow.forces(WALL, moment_point=self.quarter)
+        f = self.flow.forces(self.walls if len(self.walls) > 1 else WALL,
+                             moment_point=self.quarter)
         a = math.radians(self.alpha)
         q = 0.5 * U**2
         drag = f["Fx"] * math.cos(a) + f["Fy"] * math.sin(a)

@@ -145,6 +145,7 @@ class RANSSolver:
 
     def prepare(self, wall_tags: list[int]):
         """Wall distance and the eddy-viscosity expression (before the flow is built)."""
+        self._wall_tags = list(wall_tags)
         self.d = wall_distance(self.S1, self.facet_tags, wall_tags)
         positive = self.d.x.array[self.d.x.array > 1e-14 * max(self.d.x.array.max(), 1e-300)]
         local = positive.min() if len(positive) else np.inf
@@ -160,6 +161,14 @@ class RANSSolver:
             self.model.nu_t(self.u_lag, self.k, self.W_n, self._d_closure, self.nu),
             self._floor)
         self.W_wall = self.model.wall_W(self.nu, self.d1)
+
+    def update_wall_distance(self):
+        """Recompute the wall distance on the current (moved) mesh.
+
+        The first-cell distance d1 of the wall value of ln omega is kept: the mesh motion moves
+        boundary-layer cells almost rigidly.
+        """
+        self.d.x.array[:] = wall_distance(self.S1, self.facet_tags, self._wall_tags).x.array
 
     def attach(self, flow):
         """Build the k and W forms and boundary conditions for ``flow``."""

@@ -65,6 +65,9 @@ class SolverSettings:
         newton_max_it: Newton iterations per load step, >= 1.
         load_steps: initial number of load steps of a continuation, >= 1.
         max_cutbacks: step halvings allowed before a continuation gives up, >= 0.
+        atol_factor: absolute Newton tolerance as a fraction of the largest initial residual
+            seen (a state already converged to round-off is accepted as is), (0, 1). Coupled
+            problems need a small one: a load change below it would not move the solid.
     """
 
     formulation: str = "mixed"
@@ -76,6 +79,7 @@ class SolverSettings:
     newton_max_it: int = 20
     load_steps: int = 4
     max_cutbacks: int = 10
+    atol_factor: float = 1e-9
 
     def __post_init__(self):
         if self.formulation not in ("mixed", "displacement"):
@@ -93,6 +97,8 @@ class SolverSettings:
             raise ParameterError("load_steps", self.load_steps, "[1, inf)")
         if self.max_cutbacks < 0:
             raise ParameterError("max_cutbacks", self.max_cutbacks, "[0, inf)")
+        if not 0 < self.atol_factor < 1:
+            raise ParameterError("atol_factor", self.atol_factor, "(0, 1)")
 
 
 @dataclass
@@ -346,7 +352,7 @@ class HyperelasticSolid:
         backup = self.w.x.array.copy()
         snes = self._problem.solver
         # Absolute floor: a state already converged (round-off residual) is accepted as is.
-        snes.setTolerances(atol=1e-9 * self._residual_scale)
+        snes.setTolerances(atol=self.settings.atol_factor * self._residual_scale)
         try:
             self._problem.solve()
             reason = snes.getConvergedReason()

@@ -1,0 +1,1 @@
+"""Partitioned fluid-structure coupling: data mapping, mesh motion, acceleration, driver."""

@@ -1,0 +1,328 @@
+r"""Two-way coupled soft wing: chamber pressure plus the hydrodynamic load.
+
+For each angle of attack and each inflation (the paper's 0, 15, 30, 60, 90, 120 mL, with the
+pressures of its Table II and, for 15 mL, of its fit):
+
+* **one-way**: the chamber pressure alone deforms the section (no hydrodynamic load), the
+  flow is solved on that shape: the paper's procedure;
+* **two-way**: the flow's nodal forces load the wetted surface, the structure deforms further,
+  the fluid mesh follows; Dirichlet-Neumann iterations (:mod:`fsi.coupling.partitioned`) until
+  the interface displacement is stationary.
+
+Both give the trailing-edge deflection, the maximum camber, CL, CD, CL/CD; the two-way run also
+its coupling iterations. The flow is the section solver of :mod:`fsi.fluid.polar` (SST by
+default) with the wall split at the end of the rigid leading-edge insert: the part aft of it is
+the coupling interface. Angles rotate the freestream; every solve starts from the previous
+converged state (of the previous inflation, then of the previous angle).
+"""
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from fsi.coupling.accelerators import CouplingSettings
+from fsi.coupling.meshmotion import MeshMotion
+from fsi.coupling.partitioned import CouplingError, PartitionedFSI
+from fsi.errors import ConvergenceError, ParameterError
+from fsi.fluid.airfoil import AirfoilMesh
+from fsi.fluid.interface import FlowInterface
+from fsi.fluid.polar import SOFT_WALL, PolarCase, SectionFlow
+from fsi.geometry import softwing as sw
+from fsi.results import write_json
+from fsi.solid.interface import SolidInterface
+from fsi.solid.solver import SolverSettings
+from fsi.solid.wing import SoftWingSolid, WingSolidOptions
+
+log = logging.getLogger("fsi.coupling")
+
+INFLATION_RANGE_ML = (0.0, 120.0)
+
+
+def inflation_pressure_Pa(volume_mL: float) -> float:
+    """Chamber pressure of an inflation: the paper's Table II, else its quadratic fit [Pa].
+
+    Fit: P = -0.025 I^2 + 0.7273 I - 0.1543 with I in 10 mL and P in 10 kPa (0 at 0 mL).
+    """
+    lo, hi = INFLATION_RANGE_ML
+    if not lo <= volume_mL <= hi:
+        raise ParameterError("couple.inflation_mL", volume_mL, f"[{lo:g}, {hi:g}] mL")
+    from fsi.solid.study import paper_data
+
+    table = paper_data()["soft_wing"]["inflation_table"]
+    for v, p in zip(table["inflation_mL"], table["pressure_kPa"], strict=True):
+        if math.isclose(v, volume_mL):
+            return 1e3 * p
+    i = volume_mL / 10.0
+    return max(1e4 * (-0.025 * i**2 + 0.7273 * i - 0.1543), 0.0)
+
+
+@dataclass
+class CoupleCase:
+    """The two-way soft-wing study.
+
+    Attributes:
+        speed_m_s: freestream speed [m/s] (paper: 0.25 and 0.40; Re = U c / nu).
+        nu_m2_s: kinematic viscosity [m^2/s].
+        rho_kg_m3: water density [kg/m^3].
+        aoa_deg: angles of attack [deg], each in [-15, 15].
+        inflation_mL: inflations [mL], each in [0, 120] (pressure from the paper's table/fit).
+        model: "sst" or "laminar".
+        solid_mesh: "coarse", "default" or "fine" (the wing's solid mesh preset).
+        max_flow_iterations: pseudo time steps per flow solve.
+        cl_tol: a flow solve has converged when CL changed less than this over 10 iterations.
+    """
+
+    speed_m_s: float = 0.40
+    nu_m2_s: float = 1.0e-6
+    rho_kg_m3: float = 1000.0
+    aoa_deg: list = field(default_factory=lambda: [0.0, 4.0, 8.0])
+    inflation_mL: list = field(default_factory=lambda: [0.0, 15.0, 30.0, 60.0, 90.0, 120.0])
+    model: str = "sst"
+    solid_mesh: str = "coarse"
+    max_flow_iterations: int = 300
+    cl_tol: float = 1e-4
+
+    def __post_init__(self):
+        if not 0 < self.speed_m_s <= 5:
+            raise ParameterError("couple.speed_m_s", self.speed_m_s, "(0, 5] m/s")
+        if not self.nu_m2_s > 0:
+            raise ParameterError("couple.nu_m2_s", self.nu_m2_s, "> 0 m^2/s")
+        if not 500 <= self.rho_kg_m3 <= 2000:
+            raise ParameterError("couple.rho_kg_m3", self.rho_kg_m3, "[500, 2000] kg/m^3")
+        if not self.aoa_deg or any(not -15 <= a <= 15 for a in self.aoa_deg):
+            raise ParameterError("couple.aoa_deg", self.aoa_deg, "angles in [-15, 15] deg")
+        if not self.inflation_mL:
+            raise ParameterError("couple.inflation_mL", self.inflation_mL, "at least one")
+        for v in self.inflation_mL:
+            inflation_pressure_Pa(v)
+        if self.model not in ("sst", "laminar"):
+            raise ParameterError("couple.model", self.model, "sst|laminar")
+        if self.solid_mesh not in sw.MESH_PRESETS_M:
+            raise ParameterError("couple.solid_mesh", self.solid_mesh,
+                                 "|".join(sw.MESH_PRESETS_M))
+        if self.max_flow_iterations < 1:
+            raise ParameterError("couple.max_flow_iterations", self.max_flow_iterations, ">= 1")
+        if not self.cl_tol > 0:
+            raise ParameterError("couple.cl_tol", self.cl_tol, "> 0")
+
+
+def default_coupling() -> CouplingSettings:
+    """Coupling limits of the soft wing: 1e-4 of the interface displacement, or 1 um.
+
+    The SST solves are converged on the lift to 1e-4, so the loads carry that much noise; a
+    tighter coupling tolerance would iterate on it.
+    """
+    return CouplingSettings(accelerator="iqn-ils", omega=0.5, rel_tol=1e-4, abs_tol=1e-6,
+                            max_iterations=20)
+
+
+def coarse_fluid_mesh() -> AirfoilMesh:
+    """The demo's airfoil mesh: 20 chords, 80 cells per surface."""
+    return AirfoilMesh(farfield_chords=20.0, surface_cells=80, growth=1.2, h_far=3.0)
+
+
+CASE_TABLES = {"couple": CoupleCase, "mesh": AirfoilMesh, "coupling": CouplingSettings}
+"""Tables of a coupling case file (``fsi couple CASE.toml``)."""
+
+
+class SoftWingFSI:
+    """The coupled problem for one section flow and one wing structure."""
+
+    def __init__(self, case: CoupleCase, mesh_opts: AirfoilMesh | None = None,
+                 coupling: CouplingSettings | None = None, comm=MPI.COMM_WORLD):
+        self.case, self.comm = case, comm
+        self.coupling = coupling or default_coupling()
+        self.section = sw.SoftWingSection()
+        c = self.section.chord_m
+        polar = PolarCase(profile="naca0016", chord_m=c, speed_m_s=case.speed_m_s,
+                          nu_m2_s=case.nu_m2_s, aoa_deg=list(case.aoa_deg), model=case.model,
+                          max_iterations=case.max_flow_iterations, cl_tol=case.cl_tol)
+        self.flow = SectionFlow(polar, mesh_opts, comm, profile=self.section.profile(),
+                                soft_from_x_m=self.section.insert_x_over_c * c)
+        self.motion = MeshMotion(self.flow.mesh, self.flow.tags, (SOFT_WALL,))
+        self.flow_interface = FlowInterface(self.flow.flow, self.motion, (SOFT_WALL,),
+                                            case.rho_kg_m3, steady=self._steady)
+        self.wing = None
+        self.driver = None
+
+    def _steady(self):
+        return self.flow.flow.solve_steady(monitor=self.flow._monitor,
+                                           monitor_tol=self.case.cl_tol)
+
+    def new_structure(self) -> None:
+        """A fresh, undeformed wing structure (for a new angle of attack)."""
+        self.wing = SoftWingSolid(
+            self.section, WingSolidOptions(mesh=self.case.solid_mesh),
+            SolverSettings(atol_factor=1e-12), self.comm)
+        self.structure = SolidInterface(self.wing.solid, self.wing.traction, (sw.WETTED,))
+        self.driver = PartitionedFSI(self.flow_interface, self.structure, self.coupling,
+                                     self.comm)
+
+    def _shape(self) -> dict:
+        prof = self.wing.deformed_profile()
+        cam = self.wing.camber(prof)
+        te = self.wing.te_displacement()
+        return {"te_dx_m": float(te[0]), "te_dy_m": float(te[1]),
+                "max_camber_m": cam["max_camber_m"], "chord_angle_deg": cam["chord_angle_deg"],
+                "profile_upper_m": prof["upper"].tolist(),
+                "profile_lower_m": prof["lower"].tolist()}
+
+    def _coefficients(self) -> dict:
+        co = self.flow.coefficients()
+        return {"CL": co["CL"], "CD": co["CD"], "CM": co["CM"],
+                "CL_CD": co["CL"] / co["CD"] if co["CD"] else float("nan")}
+
+    def run_point(self, alpha_deg: float, volume_mL: float) -> dict:
+        """One-way and two-way results at one angle and inflation (the structure's current
+        state is the starting point)."""
+        t0 = time.perf_counter()
+        self.flow.alpha = float(alpha_deg)
+        self.flow.flow.refresh_farfield()
+        pressure = inflation_pressure_Pa(volume_mL)
+        # one-way: the chamber pressure alone (the hydrodynamic load removed)
+        self.structure.set_forces(np.zeros_like(self.structure.points))
+        inflation = self.wing.inflate(pressure)
+        if not inflation.converged:
+            raise ConvergenceError(f"inflation to {pressure:g} Pa: {inflation.message}")
+        self.driver.restart_from_structure()
+        one_shape = self._shape()
+        self.flow_interface.solve(self.driver.to_fluid.consistent(
+            self.driver.x.reshape(-1, 2)))
+        one = {**one_shape, **self._coefficients()}
+        # two-way
+        record = {"alpha_deg": float(alpha_deg), "inflation_mL": float(volume_mL),
+                  "pressure_Pa": pressure, "one_way": one}
+        try:
+            result = self.driver.solve_static()
+            converged, history = True, result.history
+        except CouplingError as exc:
+            log.warning("alpha %g, %g mL: %s", alpha_deg, volume_mL, exc)
+            converged, history = False, exc.history
+        two = {**self._shape(), **self._coefficients()}
+        record.update(two_way=two, converged=converged, coupling_iterations=len(history),
+                      coupling_history=history, accelerator=self.coupling.accelerator,
+                      wall_time_s=time.perf_counter() - t0)
+        log.info("alpha %+5.1f deg, %5.1f mL (%.1f kPa): TE dy %.2f -> %.2f mm, CL %.4f -> "
+                 "%.4f, CD %.5f -> %.5f (%s, %d coupling iterations, %.0f s)", alpha_deg,
+                 volume_mL, pressure / 1e3, 1e3 * one["te_dy_m"], 1e3 * two["te_dy_m"],
+                 one["CL"], two["CL"], one["CD"], two["CD"],
+                 "converged" if converged else "NOT converged", len(history),
+                 record["wall_time_s"])
+        return record
+
+
+def run_couple(parts: dict, out, comm=MPI.COMM_WORLD) -> list[dict]:
+    """Run the study of a case (tables ``couple``, ``mesh``, ``coupling``); write ``out``.
+
+    Writes couple.json (every point, one-way and two-way, coupling histories), couple.csv,
+    case.toml (the resolved case with a results table), a PNG of both profiles per point
+    (profiles/) and summary.png.
+    """
+    case, mesh_opts, coupling = parts["couple"], parts["mesh"], parts["coupling"]
+    out = Path(out)
+    t0 = time.perf_counter()
+    problem = SoftWingFSI(case, mesh_opts, coupling, comm)
+    log.info("soft wing FSI: U %.3g m/s (Re %.3g), %s, fluid %d dofs", case.speed_m_s,
+             case.speed_m_s * problem.section.chord_m / case.nu_m2_s, case.model,
+             problem.flow.flow.num_dofs())
+    records = []
+    for alpha in sorted(case.aoa_deg, key=abs):
+        problem.new_structure()
+        for volume in sorted(case.inflation_mL):
+            try:
+                records.append(problem.run_point(alpha, volume))
+            except ConvergenceError as exc:
+                log.error("alpha %g deg, %g mL stopped: %s", alpha, volume, exc)
+                records.append({"alpha_deg": float(alpha), "inflation_mL": float(volume),
+                                "converged": False, "error": str(exc)})
+                break
+    records.sort(key=lambda r: (r["alpha_deg"], r["inflation_mL"]))
+    summary = {"records": records, "case": asdict(case), "mesh": asdict(mesh_opts),
+               "coupling": asdict(coupling), "fluid_dofs": problem.flow.flow.num_dofs(),
+               "solid_dofs": problem.wing.solid.num_dofs, "mpi_ranks": comm.size,
+               "total_time_s": time.perf_counter() - t0}
+    write_json(out / "couple.json", summary, comm)
+    _write_table(out, records, parts, comm)
+    if comm.rank == 0:
+        _figures(out, records, case)
+    return records
+
+
+TABLE = [("alpha_deg", None), ("inflation_mL", None), ("pressure_Pa", None),
+         ("te_dy_m", "one_way"), ("te_dy_m", "two_way"), ("max_camber_m", "one_way"),
+         ("max_camber_m", "two_way"), ("CL", "one_way"), ("CL", "two_way"),
+         ("CD", "one_way"), ("CD", "two_way"), ("CL_CD", "one_way"), ("CL_CD", "two_way"),
+         ("coupling_iterations", None), ("converged", None)]
+
+
+def _write_table(out: Path, records: list[dict], parts: dict, comm) -> None:
+    from fsi.config import write_case
+    from fsi.results import write_csv
+
+    names = [k if side is None else f"{k}_{side.replace('_way', '')}" for k, side in TABLE]
+
+    def value(r, k, side):
+        v = r.get(k) if side is None else r.get(side, {}).get(k)
+        return float("nan") if v is None else v
+
+    rows = [[value(r, k, side) for k, side in TABLE] for r in records]
+    write_csv(out / "couple.csv", names, rows, comm)
+    if comm.rank == 0:
+        write_case(out / "case.toml", parts, {
+            n: [v if isinstance(v, (bool, int)) else float(v) for v in col]
+            for n, col in zip(names, zip(*rows, strict=True), strict=True)})
+
+
+def _figures(out: Path, records: list[dict], case: CoupleCase) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    (out / "profiles").mkdir(parents=True, exist_ok=True)
+    for r in records:
+        if "two_way" not in r:
+            continue
+        fig, ax = plt.subplots(figsize=(7, 2.6))
+        for side, style, label in (("one_way", "--", "one-way (pressure)"),
+                                   ("two_way", "-", "two-way (pressure + flow)")):
+            for surf in ("profile_upper_m", "profile_lower_m"):
+                p = np.asarray(r[side][surf])
+                ax.plot(1e3 * p[:, 0], 1e3 * p[:, 1], style, color="C0" if side == "one_way"
+                        else "C3", label=label if surf == "profile_upper_m" else None)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        ax.legend(fontsize=7)
+        ax.set_title(f"alpha {r['alpha_deg']:g} deg, {r['inflation_mL']:g} mL: TE dy "
+                     f"{1e3 * r['one_way']['te_dy_m']:.2f} / {1e3 * r['two_way']['te_dy_m']:.2f}"
+                     f" mm, CL {r['one_way']['CL']:.3f} / {r['two_way']['CL']:.3f}", fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / "profiles" / f"a{r['alpha_deg']:+05.1f}_v{r['inflation_mL']:05.1f}.png",
+                    dpi=130)
+        plt.close(fig)
+    quantities = [("te_dy_m", "TE deflection [mm]", 1e3), ("CL", "CL", 1.0),
+                  ("CD", "CD", 1.0), ("CL_CD", "CL / CD", 1.0)]
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.4))
+    for k, (alpha) in enumerate(sorted({r["alpha_deg"] for r in records})):
+        rows = [r for r in records if r["alpha_deg"] == alpha and "two_way" in r]
+        v = [r["inflation_mL"] for r in rows]
+        for ax, (q, label, scale) in zip(axes, quantities, strict=True):
+            ax.plot(v, [scale * r["one_way"][q] for r in rows], "--o", color=f"C{k}", ms=3,
+                    label=f"{alpha:g} deg one-way")
+            ax.plot(v, [scale * r["two_way"][q] for r in rows], "-s", color=f"C{k}", ms=3,
+                    label=f"{alpha:g} deg two-way")
+            ax.set_xlabel("inflation [mL]")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=6)
+    fig.suptitle(f"Soft wing, U = {case.speed_m_s:g} m/s, {case.model}: one-way (dashed) vs "
+                 "two-way (solid)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "summary.png", dpi=140)
+    plt.close(fig)

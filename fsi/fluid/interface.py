@@ -1,0 +1,78 @@
+"""The flow's side of the coupling: wall displacement in, nodal forces out.
+
+:class:`FlowInterface` wraps an :class:`~fsi.fluid.ns.IncompressibleFlow` and a mesh motion
+(see :mod:`fsi.coupling.meshmotion`): it moves the fluid mesh with the wall displacement, sets
+the mesh velocity of the ALE terms (and so the velocity of the moving walls), solves (steady, or
+one time step), and returns the fluid's nodal forces on the wet walls: the reaction of the
+discrete momentum equation at the wall velocity nodes, times the density, in N (per m of span in
+2D). Their sum is the force of :meth:`IncompressibleFlow.forces`.
+"""
+
+from collections.abc import Callable
+
+import numpy as np
+
+from fsi.errors import ConvergenceError
+from fsi.fluid.ns import IncompressibleFlow, StepReport
+
+
+class FlowInterface:
+    """Coupling adapter of a flow solver on a moving mesh.
+
+    Args:
+        flow: the flow solver, boundary conditions set (moving walls are :class:`Wall`).
+        motion: mesh motion with ``wall_points()``, ``move(d)``, ``velocity(dt, bdf2)``,
+            ``accept_step()`` (:class:`fsi.coupling.meshmotion.MeshMotion`).
+        tags: facet tags of the wet, moving walls.
+        rho_kg_m3: fluid density (the flow's pressure is kinematic).
+        steady: the steady solve to use, returning a StepReport (default
+            ``flow.solve_steady``; a section flow passes its lift-monitored solve).
+    """
+
+    def __init__(self, flow: IncompressibleFlow, motion, tags: tuple[int, ...],
+                 rho_kg_m3: float, steady: Callable[[], StepReport] | None = None):
+        self.flow, self.motion, self.tags, self.rho = flow, motion, tuple(tags), rho_kg_m3
+        self._steady = steady or flow.solve_steady
+        self.force_points = flow.wall_nodes(self.tags)[0].copy()
+        self.motion_points = motion.wall_points()
+        self.last_report = None
+
+    def solve(self, displacement: np.ndarray, dt: float | None = None) -> np.ndarray:
+        """Move the walls to ``displacement`` (at :attr:`motion_points`), solve the flow.
+
+        ``dt`` None: steady flow on the moved mesh (mesh velocity zero); else one time step of
+        length ``dt`` [s] with the mesh velocity of the time scheme.
+
+        Returns:
+            nodal forces at :attr:`force_points`, (n, gdim) [N/m].
+        """
+        self.motion.move(displacement)
+        if getattr(self.flow.turbulence, "update_wall_distance", None):
+            self.flow.turbulence.update_wall_distance()
+        if dt is None:
+            self.flow.mesh_velocity.x.array[:] = 0.0
+            self.flow.update_boundary_values()
+            report = self._steady()
+            if not report.converged:
+                raise ConvergenceError(
+                    f"flow: steady solve not converged after {report.iterations} iterations "
+                    f"(|R| = {report.residual:.3e})")
+        else:
+            w = self.motion.velocity(dt, bdf2=self.flow._steps_taken > 0)
+            self.flow.mesh_velocity.interpolate(w)
+            self.flow.update_boundary_values()
+            report = self.flow.advance(dt)
+        self.last_report = report
+        return self.flow.nodal_forces(self.tags, self.rho)
+
+    def save_state(self) -> None:
+        self.flow.save_state()
+        self._saved_d = self.motion.state()
+
+    def restore_state(self) -> None:
+        self.flow.restore_state()
+        self.motion.set_state(self._saved_d)
+
+    def accept_step(self) -> None:
+        """The time window converged: the mesh positions become a time level."""
+        self.motion.accept_step()

@@ -1,0 +1,244 @@
+"""Coupling: accelerators on toy maps, conservative data mapping, mesh motion, Turek-Hron."""
+
+import dolfinx
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fsi.coupling.accelerators import IQNILS, Aitken, ConstantRelaxation, CouplingSettings
+from fsi.coupling.convergence import Absolute, Relative, ResidualRelative
+from fsi.coupling.meshmotion import MeshMotion, MeshMotionError
+from fsi.coupling.transfer import InterfaceMap
+from fsi.errors import ParameterError
+
+
+def affine(x):
+    """Scalar toy map S(x) = -2 x + 3 (fixed point 1; plain iteration diverges)."""
+    return -2.0 * x + 3.0
+
+
+# -- accelerators: hand-computed steps -------------------------------------------------------
+
+
+def test_constant_relaxation_step():
+    acc = ConstantRelaxation(0.25)
+    assert acc.update(np.array([0.0]), np.array([3.0]))[0] == pytest.approx(0.75)
+
+
+def test_aitken_by_hand():
+    # x0 = 0 -> S = 3, r0 = 3, omega0 = 0.5 -> x1 = 1.5 -> S = 0, r1 = -1.5
+    # omega1 = -0.5 * r0 (r1 - r0) / (r1 - r0)^2 = -0.5 * 3 * (-4.5) / 20.25 = 1/3
+    # x2 = 1.5 + (1/3)(-1.5) = 1 (the secant step: exact for a linear scalar map)
+    acc = Aitken(0.5)
+    x1 = acc.update(np.array([0.0]), affine(np.array([0.0])))
+    assert x1[0] == pytest.approx(1.5)
+    x2 = acc.update(x1, affine(x1))
+    assert acc.omega == pytest.approx(1.0 / 3.0)
+    assert x2[0] == pytest.approx(1.0)
+
+
+def test_aitken_first_factor_is_carried_and_capped():
+    acc = Aitken(0.5)
+    x1 = acc.update(np.array([0.0]), affine(np.array([0.0])))
+    acc.update(x1, affine(x1))  # omega = 1/3
+    acc.next_window()
+    acc.update(np.array([0.0]), np.array([1.0]))
+    assert acc.omega == pytest.approx(1.0 / 3.0)  # carried (below the cap 0.5)
+    big = Aitken(0.5, omega_max=1.0)
+    big.omega = 0.9
+    big.update(np.array([0.0]), np.array([1.0]))
+    assert big.omega == pytest.approx(0.5)  # capped by the initial factor
+
+
+def test_aitken_clamped():
+    acc = Aitken(0.5, omega_max=0.8)
+    x1 = acc.update(np.array([0.0]), np.array([1.0]))  # S(x) = 1 + 0.9 x: omega -> 10
+    acc.update(x1, 1.0 + 0.9 * x1)
+    assert acc.omega == pytest.approx(0.8)
+
+
+def test_iqn_ils_by_hand():
+    # x0 = 0 -> S = 3, r0 = 3; first step x1 = 0.1 * 3 = 0.3 -> S = 2.4, r1 = 2.1
+    # V = [r1 - r0] = [-0.9], W = [2.4 - 3] = [-0.6], alpha = -r1 / V = 7/3
+    # x2 = 2.4 - 0.6 * 7/3 = 1
+    acc = IQNILS(omega=0.1)
+    x1 = acc.update(np.array([0.0]), affine(np.array([0.0])))
+    assert x1[0] == pytest.approx(0.3)
+    x2 = acc.update(x1, affine(x1))
+    assert x2[0] == pytest.approx(1.0)
+
+
+def _iterate(acc, S, x, tol=1e-10, max_it=50):
+    for k in range(1, max_it + 1):
+        xt = S(x)
+        if np.linalg.norm(xt - x) < tol * max(np.linalg.norm(xt), 1e-300):
+            return k, xt
+        x = acc.update(x, xt)
+    return max_it + 1, x
+
+
+def test_iqn_ils_linear_map_and_reuse():
+    """A divergent 6D linear fixed point converges in <= n + 2 evaluations; reuse of the
+    previous window's columns makes a shifted problem converge at once."""
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(6, 6))
+    assert max(abs(np.linalg.eigvals(A))) > 1  # plain iteration diverges
+    b = rng.normal(size=6)
+    acc = IQNILS(omega=0.1, reuse=2, filter_eps=1e-3)
+    its, x = _iterate(acc, lambda x: A @ x + b, np.zeros(6))
+    assert its <= 8
+    assert np.allclose(x, np.linalg.solve(np.eye(6) - A, b))
+    acc.next_window()
+    its2, _ = _iterate(acc, lambda x: A @ x + b + 1.0, x)
+    assert its2 <= 3
+
+
+def test_iqn_ils_zero_start_and_filter():
+    acc = IQNILS(omega=0.5, filter_eps=0.1)
+    x = acc.update(np.zeros(3), np.zeros(3))  # nothing to do: stays zero, no NaN
+    assert np.all(x == 0) and np.all(np.isfinite(x))
+    # two identical difference columns: the second is dropped by the filter
+    acc = IQNILS(omega=0.5, filter_eps=0.1)
+    for xt in ([1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [3.0, 0.0, 0.0]):
+        acc.update(np.zeros(3), np.array(xt))
+    assert acc.columns_used == 1 and acc.columns_dropped == 1
+
+
+def test_aitken_beats_constant_on_a_toy_map():
+    A = np.diag([-0.9, 0.5])
+    S = lambda x: A @ x + 1.0  # noqa: E731
+    its_c, _ = _iterate(ConstantRelaxation(0.5), S, np.zeros(2))
+    its_a, _ = _iterate(Aitken(0.5), S, np.zeros(2))
+    its_q, _ = _iterate(IQNILS(0.5), S, np.zeros(2))
+    assert its_q < its_a < its_c, (its_q, its_a, its_c)
+
+
+def test_convergence_measures():
+    x, xt = np.array([1.0, 0.0]), np.array([1.0, 1e-9])
+    assert Absolute(1e-8).check(x, xt) and not Absolute(1e-10).check(x, xt)
+    assert Relative(1e-8).check(x, xt)
+    assert Relative(1e-8).check(np.zeros(2), np.zeros(2))  # zero start: no division by 0
+    rr = ResidualRelative(1e-2)
+    assert not rr.check(np.zeros(2), np.ones(2))
+    assert rr.check(np.zeros(2), np.full(2, 1e-3))
+
+
+@pytest.mark.parametrize("key, value", [("accelerator", "broyden"), ("omega", 0.0),
+                                        ("omega", 1.5), ("max_iterations", 0),
+                                        ("rel_tol", 2.0)])
+def test_coupling_settings_refuse_bad_input(key, value):
+    with pytest.raises(ParameterError, match=f"coupling.{key}"):
+        CouplingSettings(**{key: value})
+
+
+# -- data mapping ---------------------------------------------------------------------------
+
+
+def _curve(n, jitter=0.0, seed=0):
+    t = np.sort(np.random.default_rng(seed).uniform(0, 1, n)) if jitter else np.linspace(0, 1, n)
+    return np.c_[0.3 * np.cos(3 * t), 0.1 * np.sin(5 * t) + 0.05 * t]
+
+
+def test_interface_map_is_exact_for_linear_fields():
+    solid, fluid = _curve(80), _curve(57, jitter=1.0)
+    m = InterfaceMap(solid, fluid, MPI.COMM_SELF)
+    field = lambda p: np.c_[1.0 + 2 * p[:, 0] - p[:, 1], 0.5 * p[:, 1]]  # noqa: E731
+    assert np.abs(m.consistent(field(solid)) - field(fluid)).max() < 1e-10
+
+
+def test_interface_map_conserves_force_and_moment():
+    """Conservative map: total force and moment (reference and deformed) to round-off."""
+    solid, fluid = _curve(80), _curve(57, jitter=1.0)
+    m = InterfaceMap(solid, fluid, MPI.COMM_SELF)
+    f_f = np.random.default_rng(1).normal(size=fluid.shape)
+    f_s = m.conservative(f_f)
+    assert np.abs(f_s.sum(0) - f_f.sum(0)).max() < 1e-12 * np.abs(f_f).sum()
+    u_s = 0.01 * np.c_[np.sin(solid[:, 0] * 7), solid[:, 0] ** 2]
+    for ys, yf in ((solid, fluid), (solid + u_s, fluid + m.consistent(u_s))):
+        Ms = np.sum(ys[:, 0] * f_s[:, 1] - ys[:, 1] * f_s[:, 0])
+        Mf = np.sum(yf[:, 0] * f_f[:, 1] - yf[:, 1] * f_f[:, 0])
+        assert abs(Ms - Mf) < 1e-12 * np.abs(f_f).sum()
+
+
+# -- mesh motion ----------------------------------------------------------------------------
+
+
+def _square_with_moving_left_side(n=8):
+    mesh = dolfinx.mesh.create_unit_square(MPI.COMM_WORLD, n, n)
+    mesh.topology.create_connectivity(1, 2)
+    facets = dolfinx.mesh.locate_entities_boundary(mesh, 1, lambda x: np.isclose(x[0], 0.0))
+    tags = dolfinx.mesh.meshtags(mesh, 1, facets, np.full(len(facets), 3, dtype=np.int32))
+    return mesh, tags
+
+
+def test_mesh_motion_moves_walls_exactly_and_refuses_inversion():
+    mesh, tags = _square_with_moving_left_side()
+    motion = MeshMotion(mesh, tags, (3,))
+    p = motion.wall_points()
+    d = np.c_[0.2 * np.sin(np.pi * p[:, 1]), np.zeros(len(p))]
+    info = motion.move(d)
+    assert 0.05 < info["min_jacobian_ratio"] < 1.0
+    moved = mesh.geometry.x[motion._node[motion.moving_dofs], :2]
+    assert np.abs(moved - (p + d)).max() < 1e-14
+    before = mesh.geometry.x.copy()
+    with pytest.raises(MeshMotionError, match="inverted cell near"):
+        motion.move(5 * d)
+    assert np.array_equal(mesh.geometry.x, before)  # not moved
+
+
+def test_mesh_motion_is_linear_and_path_independent():
+    """d(wall) is linear and does not depend on where the mesh was before (a lifting
+    re-assembled on the moved mesh broke both, and stalled the accelerators near 1e-6)."""
+    mesh, tags = _square_with_moving_left_side()
+    motion = MeshMotion(mesh, tags, (3,))
+    p = motion.wall_points()
+    d = np.c_[0.05 * np.sin(np.pi * p[:, 1]), 0.02 * p[:, 1] * (1 - p[:, 1])]
+    motion.move(d)
+    once = motion.state()
+    motion.move(3 * d)
+    motion.move(d)
+    assert np.abs(motion.state() - once).max() < 1e-14
+    motion.move(2 * d)
+    assert np.abs(motion.state() - 2 * once).max() < 1e-14
+
+
+# -- Turek-Hron (coarse meshes) -------------------------------------------------------------
+
+
+def test_turek_hron_csm1():
+    from fsi.coupling.turek_hron import TurekHronMesh, csm1
+
+    r = csm1(TurekHronMesh.preset("coarse"))
+    assert abs(r["uy_A_rel_error"]) < 0.01, r
+
+
+def test_turek_hron_cfd1():
+    from fsi.coupling.turek_hron import TurekHronMesh, cfd1
+
+    r = cfd1(TurekHronMesh.preset("coarse"))
+    assert abs(r["drag_rel_error"]) < 0.01 and abs(r["lift_rel_error"]) < 0.03, r
+
+
+def test_turek_hron_fsi1():
+    """Steady FSI1 with IQN-ILS to |r|/|x~| < 1e-8: the benchmark's tolerances, and force and
+    moment equal on both sides of the interface."""
+    from fsi.coupling.turek_hron import TurekHronMesh, fsi1
+
+    r = fsi1(TurekHronMesh.preset("coarse"), CouplingSettings("iqn-ils"))
+    assert r["converged"] and r["relative_residual"] < 1e-8
+    assert abs(r["uy_A_m_rel_error"]) < 0.02, r["uy_A_m"]
+    assert abs(r["ux_A_m_rel_error"]) < 0.05, r["ux_A_m"]
+    assert abs(r["drag_rel_error"]) < 0.01, r["drag"]
+    assert abs(r["lift_rel_error"]) < 0.03, r["lift"]
+    assert r["force_balance"]["force_rel_difference"] < 1e-10
+    assert r["force_balance"]["moment_rel_difference"] < 1e-10
+
+
+def test_bench_turek_hron_cli_refuses_bad_input(capsys):
+    from fsi.cli import main
+
+    assert main(["bench", "turek-hron", "fsi1", "--accelerator", "newton", "--out", "x"]) == 2
+    assert "coupling.accelerator" in capsys.readouterr().err
+    assert main(["bench", "turek-hron", "fsi1", "--max-it", "0", "--out", "x"]) == 2
+    assert "coupling.max_iterations" in capsys.readouterr().err
+    assert main(["bench", "turek-hron", "2d-1", "--out", "x"]) == 2
