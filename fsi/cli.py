@@ -88,13 +88,18 @@ def _bench(args) -> int:
 def _turek_hron(args) -> int:
     from pathlib import Path
 
-    from fsi.coupling.accelerators import CouplingSettings
+    from mpi4py import MPI
+
+    from fsi.coupling.accelerators import ACCELERATORS, CouplingSettings
     from fsi.coupling.turek_hron import TurekHronMesh, cfd1, csm1, fsi1
-    from fsi.plotting import plot_curves
+    from fsi.plotting import plot_histories
     from fsi.results import write_json
 
     mesh = TurekHronMesh.preset(args.mesh)
     out = Path(args.out)
+    rank0 = MPI.COMM_WORLD.rank == 0
+    if rank0:
+        out.mkdir(parents=True, exist_ok=True)
     if args.case == "csm1":
         res = csm1(mesh)
         log.info("CSM1 (%d solid dofs): ux_A %.5g mm (%+.2f %%), uy_A %.5g mm (%+.2f %%)",
@@ -106,24 +111,64 @@ def _turek_hron(args) -> int:
                  res["fluid_dofs"], res["drag"], 100 * res["drag_rel_error"], res["lift"],
                  100 * res["lift_rel_error"])
     else:
-        coupling = CouplingSettings(accelerator=args.accelerator, omega=args.omega,
-                                    max_iterations=args.max_it, rel_tol=args.tol)
-        res = fsi1(mesh, coupling)
-        log.info("FSI1 (%d fluid + %d solid dofs, %s): %d coupling iterations; ux_A %.5g mm "
-                 "(%+.2f %%), uy_A %.5g mm (%+.2f %%), drag %.5g (%+.3f %%), lift %.5g "
-                 "(%+.2f %%)", res["fluid_dofs"], res["solid_dofs"], args.accelerator,
-                 res["coupling_iterations"], 1e3 * res["ux_A_m"],
-                 100 * res["ux_A_m_rel_error"], 1e3 * res["uy_A_m"],
-                 100 * res["uy_A_m_rel_error"], res["drag"], 100 * res["drag_rel_error"],
-                 res["lift"], 100 * res["lift_rel_error"])
-        hist = res["history"]
-        plot_curves(out / "residuals.png", [h["iteration"] for h in hist],
-                    [{"y": [h["relative"] for h in hist], "ylabel": "|r| / |x~|",
-                      "log": True}], "coupling iteration",
-                    title=f"Turek-Hron FSI1, {args.accelerator}")
+        names = list(ACCELERATORS) if args.accelerator == "all" else [args.accelerator]
+        settings = [CouplingSettings(accelerator=a, omega=args.omega,
+                                     max_iterations=args.max_it, rel_tol=args.tol)
+                    for a in names]
+        runs = {}
+        for coupling in settings:
+            runs[coupling.accelerator] = res = fsi1(mesh, coupling)
+            log.info(
+                "FSI1 (%d fluid + %d solid dofs, %s): %d coupling iterations; ux_A %.5g mm "
+                "(%+.2f %%), uy_A %.5g mm (%+.2f %%), drag %.5g (%+.3f %%), lift %.5g "
+                "(%+.2f %%)", res["fluid_dofs"], res["solid_dofs"], coupling.accelerator,
+                res["coupling_iterations"], 1e3 * res["ux_A_m"],
+                100 * res["ux_A_m_rel_error"], 1e3 * res["uy_A_m"],
+                100 * res["uy_A_m_rel_error"], res["drag"], 100 * res["drag_rel_error"],
+                res["lift"], 100 * res["lift_rel_error"])
+        if rank0:
+            plot_histories(out / "residuals.png", {
+                a: ([h["iteration"] for h in r["history"]],
+                    [h["relative"] for h in r["history"]]) for a, r in runs.items()},
+                "coupling iteration", "|r| / |x~|",
+                title=f"Turek-Hron FSI1 ({args.mesh} mesh)")
+        if len(runs) > 1:  # the IQN-ILS run at the top level, every run under "runs"
+            res = {**runs["iqn-ils"], "accelerator": "all", "runs": runs,
+                   "coupling_iterations_by_accelerator": {
+                       a: r["coupling_iterations"] for a, r in runs.items()},
+                   "converged": all(r["converged"] for r in runs.values())}
     res["mesh"] = args.mesh
     write_json(out / "result.json", res)
     return 0 if res.get("converged", True) else 3
+
+
+def _couple(args) -> int:
+    from fsi.config import read_case
+    from fsi.coupling.softwing import CASE_TABLES, coarse_fluid_mesh, default_coupling, run_couple
+    from fsi.fluid.polar import parse_aoa
+
+    if args.case:
+        parts = read_case(args.case, CASE_TABLES)
+    else:
+        parts = {name: cls() for name, cls in CASE_TABLES.items()}
+        parts["mesh"], parts["coupling"] = coarse_fluid_mesh(), default_coupling()
+    case, coupling = parts["couple"], parts["coupling"]
+    if args.aoa is not None:
+        case.aoa_deg = parse_aoa(args.aoa)
+    if args.inflation is not None:
+        try:
+            case.inflation_mL = parse_aoa(args.inflation)
+        except ParameterError:
+            raise ParameterError("--inflation", args.inflation, "a,b,c or start:stop:step "
+                                 "[mL]") from None
+    if args.model is not None:
+        case.model = args.model
+    if args.accelerator is not None:
+        coupling.accelerator = args.accelerator
+    case.__post_init__()
+    coupling.__post_init__()
+    records = run_couple(parts, args.out)
+    return 0 if all(r["converged"] for r in records) else 3
 
 
 def _polar(args) -> int:
@@ -185,6 +230,17 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.set_defaults(run=_polar)
 
+    p = sub.add_parser("couple", help="two-way coupled soft wing against one-way (pressure only)")
+    p.add_argument("case", nargs="?", help="case file (TOML, tables [couple], [mesh], "
+                   "[coupling]); default: U 0.40 m/s, alpha 0/4/8 deg, 0..120 mL, coarse meshes")
+    p.add_argument("--aoa", help="angles [deg]: start:stop:step or a,b,c")
+    p.add_argument("--inflation", help="inflations [mL] in [0, 120]: a,b,c or start:stop:step")
+    p.add_argument("--model", help="sst (default) or laminar")
+    p.add_argument("--accelerator", help="constant|aitken|iqn-ils (default iqn-ils)")
+    p.add_argument("--out", required=True, help="results directory")
+    _common(p)
+    p.set_defaults(run=_couple)
+
     p = sub.add_parser("bench", help="benchmarks: Schaefer-Turek 1996 (flow), Turek-Hron 2006 "
                        "(solid, flow, FSI)")
     p.add_argument("benchmark", choices=list(BENCH_CASES))
@@ -197,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "40/6/5, default 20/3/2.5, fine 10/1.5/1.25 mm")
     p.add_argument("--dt", type=float, default=0.005, help="2d-2 time step [s], (0, 0.02]")
     p.add_argument("--t-end", type=float, default=8.0, help="2d-2 end time [s]")
-    p.add_argument("--accelerator", default="iqn-ils", help="fsi1: constant|aitken|iqn-ils")
+    p.add_argument("--accelerator", default="iqn-ils",
+                   help="fsi1: constant|aitken|iqn-ils, or all (the three, one residual plot)")
     p.add_argument("--omega", type=float, default=0.5, help="fsi1: relaxation factor (0, 1]")
     p.add_argument("--max-it", type=int, default=50, help="fsi1: coupling iterations, >= 1")
     p.add_argument("--tol", type=float, default=1e-8,

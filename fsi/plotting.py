@@ -50,3 +50,19 @@ def plot_curves(path, x, curves: list[dict], xlabel: str, title: str = "") -> No
     fig.tight_layout()
     fig.savefig(path, dpi=150)
     plt.close(fig)
+
+
+def plot_histories(path, histories: dict, xlabel: str, ylabel: str, title: str = "") -> None:
+    """Several residual histories in one log-scale panel: ``{label: (x, y)}``."""
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for label, (x, y) in histories.items():
+        ax.semilogy(x, y, "o-", ms=3, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)

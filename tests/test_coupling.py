@@ -242,3 +242,76 @@ def test_bench_turek_hron_cli_refuses_bad_input(capsys):
     assert main(["bench", "turek-hron", "fsi1", "--max-it", "0", "--out", "x"]) == 2
     assert "coupling.max_iterations" in capsys.readouterr().err
     assert main(["bench", "turek-hron", "2d-1", "--out", "x"]) == 2
+
+
+# -- soft wing: input contract ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("table, key, value, name", [
+    ("couple", "speed_kn", 1.0, "couple.speed_kn"),          # a wrong unit is an unknown key
+    ("couple", "colour", "red", "couple.colour"),
+    ("couple", "inflation_mL", [0.0, 150.0], "couple.inflation_mL"),
+    ("coupling", "accelerator", "anderson", "coupling.accelerator"),
+    ("coupling", "omega", 0.0, "coupling.omega"),
+    ("coupling", "max_iterations", 0, "coupling.max_iterations"),
+])
+def test_couple_case_file_refuses_bad_input(tmp_path, capsys, table, key, value, name):
+    import tomli_w
+
+    from fsi.cli import main
+
+    case = tmp_path / "case.toml"
+    case.write_text(tomli_w.dumps({table: {key: value}}))
+    assert main(["couple", str(case), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert name in err and "Traceback" not in err
+
+
+def test_inflation_pressures_follow_the_paper():
+    from fsi.coupling.softwing import inflation_pressure_Pa
+
+    assert inflation_pressure_Pa(60.0) == pytest.approx(35.5e3)  # Table II
+    assert inflation_pressure_Pa(15.0) == pytest.approx(8.8e3, rel=0.01)  # the paper's fit
+    assert inflation_pressure_Pa(0.0) == 0.0
+    with pytest.raises(ParameterError, match="inflation_mL"):
+        inflation_pressure_Pa(-5.0)
+
+
+# -- soft wing: two-way coupling end to end (laminar, Re 920) ---------------------------------
+
+
+def _laminar_wing_case():
+    from fsi.coupling.softwing import CoupleCase
+    from fsi.fluid.airfoil import AirfoilMesh
+
+    # water density, a viscous liquid (nu 1e-4): the paper's dynamic pressure at a laminar Re
+    case = CoupleCase(speed_m_s=0.4, nu_m2_s=1e-4, aoa_deg=[4.0], inflation_mL=[0.0, 30.0],
+                      model="laminar", cl_tol=1e-10)
+    return {"couple": case, "mesh": AirfoilMesh(farfield_chords=10, surface_cells=40,
+                                                h_far=2.0),
+            "coupling": CouplingSettings(rel_tol=1e-6)}
+
+
+def test_soft_wing_two_way_coupling(tmp_path):
+    """Lift unloads the pressure-driven downward TE deflection; the unloaded wing bends up;
+    force and moment balance across the interface; the outputs exist."""
+    import json
+
+    from fsi.coupling.softwing import run_couple
+
+    records = run_couple(_laminar_wing_case(), tmp_path)
+    assert all(r["converged"] for r in records)
+    flat, inflated = records
+    assert flat["one_way"]["te_dy_m"] == 0.0
+    assert 0.0 < flat["two_way"]["te_dy_m"] < 1e-4  # lifted, by microns
+    assert inflated["one_way"]["te_dy_m"] < -1e-3  # 18.8 kPa: millimetres down
+    assert 0.0 < inflated["two_way"]["te_dy_m"] - inflated["one_way"]["te_dy_m"] < 1e-3
+    for r in records:
+        assert r["coupling_history"][-1]["relative"] < 1e-6
+        assert r["force_balance"]["force_rel_difference"] < 1e-10
+        assert r["force_balance"]["moment_rel_difference"] < 1e-10
+    data = json.loads((tmp_path / "couple.json").read_text())
+    assert len(data["records"]) == 2
+    for name in ("couple.csv", "case.toml", "summary.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert len(list((tmp_path / "profiles").glob("*.png"))) == 2

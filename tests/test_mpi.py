@@ -76,3 +76,23 @@ def test_turek_hron_fsi1_serial_and_parallel_agree():
         results[name] = np.array([r["ux_A_m"], r["uy_A_m"], r["drag"], r["lift"]])
     rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
     assert rel.max() < 1e-6, rel
+
+
+@pytest.mark.mpi
+def test_soft_wing_coupling_serial_and_parallel_agree():
+    """Two-way soft wing (laminar, Re 920, 30 mL): TE deflection, CL, CD on 1 and 2 ranks."""
+    from test_coupling import _laminar_wing_case
+
+    from fsi.coupling.softwing import SoftWingFSI
+
+    results = {}
+    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+        parts = _laminar_wing_case()
+        problem = SoftWingFSI(parts["couple"], parts["mesh"], parts["coupling"], comm)
+        problem.new_structure()
+        r = problem.run_point(4.0, 30.0)
+        assert r["converged"]
+        results[name] = np.array([r["two_way"]["te_dy_m"], r["two_way"]["CL"],
+                                  r["two_way"]["CD"]])
+    rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
+    assert rel.max() < 1e-6, rel

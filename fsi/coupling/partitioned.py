@@ -9,8 +9,8 @@ solid's interface dofs as the unknown:
    :math:`H_f^T`);
 3. solve the solid: :math:`\tilde{\mathbf x} = S(F(\mathbf x))`;
 4. measure :math:`\mathbf r = \tilde{\mathbf x} - \mathbf x` (:mod:`fsi.coupling.convergence`),
-   stop if the relative measure (or, if set, the absolute one) is met, else :math:`\mathbf x \leftarrow` accelerator
-   (:mod:`fsi.coupling.accelerators`).
+   stop if the relative measure (or, if set, the absolute one) is met, else
+   :math:`\mathbf x \leftarrow` accelerator (:mod:`fsi.coupling.accelerators`).
 
 Both solvers start every iteration from their last iterate (warm start); a steady problem
 keeps iterating on them, a time window restores both to the checkpoint taken at its start.
@@ -82,9 +82,36 @@ class PartitionedFSI:
         self.solid_forces = np.zeros_like(structure.points)
         self.fluid_forces = np.zeros_like(flow.force_points)
 
+    def balance(self) -> dict:
+        """Force and moment balance across the interface.
+
+        Total force and moment (about the origin, at the deformed positions) of the last
+        iteration's nodal forces on the fluid side and on the solid side, and their relative
+        differences.
+        """
+        comm, g = self.comm, self.gdim
+
+        def totals(points, forces):
+            F = comm.allreduce(forces.sum(axis=0), op=MPI.SUM)
+            M = comm.allreduce(float(np.sum(points[:, 0] * forces[:, 1]
+                                            - points[:, 1] * forces[:, 0])), op=MPI.SUM)
+            return F, M
+
+        x = self.x.reshape(-1, g)
+        Fs, Ms = totals(self.structure.points + x, self.solid_forces)
+        Ff, Mf = totals(self.flow.force_points + self.forces_map.consistent(x),
+                        self.fluid_forces)
+        scale = max(np.abs(Ff).max(), 1e-300)
+        return {"fluid_force": Ff.tolist(), "solid_force": Fs.tolist(), "fluid_moment": Mf,
+                "solid_moment": Ms,
+                "force_rel_difference": float(np.abs(Fs - Ff).max() / scale),
+                "moment_rel_difference": float(abs(Ms - Mf) / max(abs(Mf), 1e-300))}
+
     def restart_from_structure(self) -> None:
-        """Take the structure's current interface displacement as the next first iterate
-        (after a load the coupling does not see changed it, e.g. a chamber pressure)."""
+        """Take the structure's current interface displacement as the next first iterate.
+
+        For a load the coupling does not see (a chamber pressure) that changed it.
+        """
         self.x = self.structure.displacement().ravel()
 
     def solve_static(self) -> CouplingResult:

@@ -158,7 +158,7 @@ class SoftWingFSI:
         """A fresh, undeformed wing structure (for a new angle of attack)."""
         self.wing = SoftWingSolid(
             self.section, WingSolidOptions(mesh=self.case.solid_mesh),
-            SolverSettings(atol_factor=1e-12), self.comm)
+            SolverSettings(), self.comm)
         self.structure = SolidInterface(self.wing.solid, self.wing.traction, (sw.WETTED,))
         self.driver = PartitionedFSI(self.flow_interface, self.structure, self.coupling,
                                      self.comm)
@@ -178,17 +178,22 @@ class SoftWingFSI:
                 "CL_CD": co["CL"] / co["CD"] if co["CD"] else float("nan")}
 
     def run_point(self, alpha_deg: float, volume_mL: float) -> dict:
-        """One-way and two-way results at one angle and inflation (the structure's current
-        state is the starting point)."""
+        """One-way and two-way results at one angle and inflation.
+
+        The structure's current state (the previous inflation) is the starting point.
+        """
         t0 = time.perf_counter()
         self.flow.alpha = float(alpha_deg)
         self.flow.flow.refresh_farfield()
         pressure = inflation_pressure_Pa(volume_mL)
-        # one-way: the chamber pressure alone (the hydrodynamic load removed)
-        self.structure.set_forces(np.zeros_like(self.structure.points))
-        inflation = self.wing.inflate(pressure)
-        if not inflation.converged:
-            raise ConvergenceError(f"inflation to {pressure:g} Pa: {inflation.message}")
+        # one-way: the chamber pressure alone (the hydrodynamic load removed); an unloaded
+        # fresh structure is already there (its residual is round-off: nothing to solve)
+        loaded = self.comm.allreduce(bool(np.any(self.structure.traction.x.array)), op=MPI.LOR)
+        if loaded or pressure != self.wing.pressure_Pa:
+            self.structure.set_forces(np.zeros_like(self.structure.points))
+            inflation = self.wing.inflate(pressure)
+            if not inflation.converged:
+                raise ConvergenceError(f"inflation to {pressure:g} Pa: {inflation.message}")
         self.driver.restart_from_structure()
         one_shape = self._shape()
         self.flow_interface.solve(self.driver.to_fluid.consistent(
@@ -206,6 +211,7 @@ class SoftWingFSI:
         two = {**self._shape(), **self._coefficients()}
         record.update(two_way=two, converged=converged, coupling_iterations=len(history),
                       coupling_history=history, accelerator=self.coupling.accelerator,
+                      force_balance=self.driver.balance(),
                       wall_time_s=time.perf_counter() - t0)
         log.info("alpha %+5.1f deg, %5.1f mL (%.1f kPa): TE dy %.2f -> %.2f mm, CL %.4f -> "
                  "%.4f, CD %.5f -> %.5f (%s, %d coupling iterations, %.0f s)", alpha_deg,

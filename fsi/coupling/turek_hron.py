@@ -265,27 +265,9 @@ def fsi1(opts: TurekHronMesh | None = None, coupling: CouplingSettings | None = 
            "fluid_dofs": flow.num_dofs(), "solid_dofs": solid.num_dofs,
            "interface_points": {"solid": driver.to_fluid.n_solid,
                                 "fluid": comm.allreduce(len(driver.flow.force_points))},
-           "force_balance": _force_balance(driver, comm),
+           "force_balance": driver.balance(),
            "history": result.history, "wall_time_s": time.perf_counter() - t0}
     for key in ("ux_A_m", "uy_A_m", "drag", "lift"):
         out[f"{key}_ref"] = ref[key]
         out[f"{key}_rel_error"] = out[key] / ref[key] - 1
     return out
-
-
-def _force_balance(driver: PartitionedFSI, comm) -> dict:
-    """Total force and moment (about the origin, deformed positions) on both sides."""
-    def totals(points, forces):
-        F = comm.allreduce(forces.sum(axis=0), op=MPI.SUM)
-        M = comm.allreduce(float(np.sum(points[:, 0] * forces[:, 1]
-                                        - points[:, 1] * forces[:, 0])), op=MPI.SUM)
-        return F, M
-
-    xs = driver.structure.points + driver.x.reshape(-1, 2)
-    xf = driver.flow.force_points + driver.forces_map.consistent(driver.x.reshape(-1, 2))
-    Fs, Ms = totals(xs, driver.solid_forces)
-    Ff, Mf = totals(xf, driver.fluid_forces)
-    scale = max(np.abs(Ff).max(), 1e-300)
-    return {"fluid_force": Ff.tolist(), "solid_force": Fs.tolist(), "fluid_moment": Mf,
-            "solid_moment": Ms, "force_rel_difference": float(np.abs(Fs - Ff).max() / scale),
-            "moment_rel_difference": float(abs(Ms - Mf) / max(abs(Mf), 1e-300))}
