@@ -14,7 +14,7 @@ FIND_PYTHON = for p in $(PYTHON_CANDIDATES); do \
 	  if $$p -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' >/dev/null 2>&1; then \
 	    echo $$p; break; fi; done
 
-.PHONY: venv demo test test-serial test-mpi test-all bench lint clean paper
+.PHONY: venv demo demo-solid test test-serial test-mpi test-all bench lint clean paper
 
 venv: $(VENV)/.installed
 
@@ -28,6 +28,9 @@ $(VENV)/.installed: pyproject.toml
 	@touch $@
 
 demo: venv
+	$(MPIEXEC) -n $(NP) $(PY) demos/soft_wing_fsi.py --out results/soft_wing_fsi
+
+demo-solid: venv
 	$(PY) demos/soft_wing_morphing.py --out results/soft_wing_morphing
 
 # Serial suite (everything not slow), then the MPI-marked tests on $(NP) ranks.

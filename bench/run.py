@@ -6,6 +6,9 @@ separately; the median is over the repeats that follow.
 naca0012: SST, Re 6e6, alpha = 10 deg from a cold start to CL converged (changing less than
 1e-4 over 10 iterations), on the default polar mesh (target: under 10 minutes on 2 cores).
 naca0016: the soft wing's section polar at Re 9.2e4, alpha 0..10 deg, total time.
+fsi1: Turek-Hron FSI1 on the default meshes, one core, to |r|/|x~| < 1e-8 with each
+accelerator: coupling iterations and wall time (the median of the repeats; one flow + one solid
+solve per iteration).
 The flow cases are single runs (minutes each). Writes OUT/bench.json (OUT/bench_fluid.json).
 """
 
@@ -40,6 +43,23 @@ def solid_ramp(repeats: int, mesh: str) -> dict:
             "median_total_s": statistics.median(r["total_s"] for r in warm),
             "median_solve_s": statistics.median(r["solve_s"] for r in warm),
             "target_s": 20.0}
+
+
+def fsi1(repeats: int) -> dict:
+    from fsi.coupling.accelerators import ACCELERATORS, CouplingSettings
+    from fsi.coupling.turek_hron import TurekHronMesh
+    from fsi.coupling.turek_hron import fsi1 as run
+
+    res = {}
+    for name in ACCELERATORS:
+        runs = [run(TurekHronMesh.preset("default"), CouplingSettings(name))
+                for _ in range(repeats)]
+        res[name] = {"coupling_iterations": runs[0]["coupling_iterations"],
+                     "median_wall_time_s": statistics.median(r["wall_time_s"] for r in runs),
+                     "wall_times_s": [r["wall_time_s"] for r in runs],
+                     "fluid_dofs": runs[0]["fluid_dofs"], "solid_dofs": runs[0]["solid_dofs"],
+                     "uy_A_m_rel_error": runs[0]["uy_A_m_rel_error"]}
+    return res
 
 
 def naca0012() -> dict:
@@ -107,7 +127,8 @@ def main() -> None:
     if args.fluid is not None:
         fluid(Path(args.out), args.fluid or ["naca0012", "naca0016"])
         return
-    res = {"machine": _machine(), "solid_ramp": solid_ramp(args.repeats, "default")}
+    res = {"machine": _machine(), "solid_ramp": solid_ramp(args.repeats, "default"),
+           "fsi1": fsi1(args.repeats)}
     write_json(Path(args.out) / "bench.json", res)
     if MPI.COMM_WORLD.rank == 0:
         s = res["solid_ramp"]
@@ -115,6 +136,10 @@ def main() -> None:
               f"median {s['median_total_s']:.2f} s total, {s['median_solve_s']:.2f} s solve, "
               f"{s['runs'][0]['load_steps']} load steps, "
               f"{s['runs'][0]['newton_iterations']} Newton iterations (target < 20 s)")
+        for name, f in res["fsi1"].items():
+            print(f"fsi1 {name} ({f['fluid_dofs']} + {f['solid_dofs']} dofs): "
+                  f"{f['coupling_iterations']} coupling iterations, median "
+                  f"{f['median_wall_time_s']:.1f} s")
 
 
 if __name__ == "__main__":

@@ -293,13 +293,16 @@ def _laminar_wing_case():
 
 
 def test_soft_wing_two_way_coupling(tmp_path):
-    """Lift unloads the pressure-driven downward TE deflection; the unloaded wing bends up;
-    force and moment balance across the interface; the outputs exist."""
+    """``fsi couple CASE.toml``: lift unloads the pressure-driven downward TE deflection, the
+    uninflated wing bends up; force and moment balance across the interface; outputs exist."""
     import json
 
-    from fsi.coupling.softwing import run_couple
+    from fsi.cli import main
+    from fsi.config import write_case
 
-    records = run_couple(_laminar_wing_case(), tmp_path)
+    write_case(tmp_path / "wing.toml", _laminar_wing_case())
+    assert main(["couple", str(tmp_path / "wing.toml"), "--out", str(tmp_path), "-q"]) == 0
+    records = json.loads((tmp_path / "couple.json").read_text())["records"]
     assert all(r["converged"] for r in records)
     flat, inflated = records
     assert flat["one_way"]["te_dy_m"] == 0.0
@@ -310,8 +313,55 @@ def test_soft_wing_two_way_coupling(tmp_path):
         assert r["coupling_history"][-1]["relative"] < 1e-6
         assert r["force_balance"]["force_rel_difference"] < 1e-10
         assert r["force_balance"]["moment_rel_difference"] < 1e-10
-    data = json.loads((tmp_path / "couple.json").read_text())
-    assert len(data["records"]) == 2
+    assert len(records) == 2
     for name in ("couple.csv", "case.toml", "summary.png"):
         assert (tmp_path / name).stat().st_size > 0
     assert len(list((tmp_path / "profiles").glob("*.png"))) == 2
+
+
+def test_time_windows_checkpoint_and_steady_fixed_point():
+    """Time windows (BDF flow on the moving mesh, quasi-static flap): a window that needs many
+    coupling iterations restarts each from its checkpoint (the flow advances one dt, not one
+    per iteration); the converged steady FSI1 state is a fixed point of the windows (zero
+    mesh velocity at rest), up to the dt-dependence of the stabilisation."""
+    from fsi.coupling.turek_hron import TurekHronMesh, _point_A, build_fsi1
+
+    coupling = CouplingSettings("iqn-ils", rel_tol=1e-6)
+    driver, flow, solid = build_fsi1(TurekHronMesh.preset("coarse"), coupling)
+    driver.flow.start_unsteady()  # from the rigid flow: the flap starts to move
+    first = driver.advance(0.05)
+    assert first.converged and first.iterations > 3
+    assert flow.time == pytest.approx(0.05) and flow._steps_taken == 1
+
+    driver, flow, solid = build_fsi1(TurekHronMesh.preset("coarse"),
+                                     CouplingSettings("iqn-ils", rel_tol=1e-8))
+    driver.solve_static()
+    steady = _point_A(solid)
+    driver.flow.start_unsteady()
+    for _ in range(2):
+        assert driver.advance(0.05).converged
+    # not to round-off: the unsteady tau_M has the 4/dt^2 term the steady one lacks, which moves
+    # the discrete steady state by 2.8e-6 (measured); with the mesh history left at the
+    # reference (a wall velocity d/dt) the second window did not converge at all (measured)
+    assert np.abs(_point_A(solid) - steady).max() < 1e-4 * np.abs(steady).max()
+
+
+def test_mesh_motion_survives_20mm_te_deflection_on_the_default_wing_mesh():
+    """The default NACA 0016 wing mesh (y+ 1 boundary layer) under a 20 mm trailing-edge
+    deflection of the soft part (a bending shape): no inverted or badly distorted cell."""
+    from fsi.fluid.airfoil import AirfoilMesh, airfoil_mesh
+    from fsi.fluid.polar import SOFT_WALL, _split_wall
+    from fsi.geometry.softwing import SoftWingSection
+
+    section = SoftWingSection()
+    c, x0 = section.chord_m, section.insert_x_over_c * section.chord_m
+    data, _ = airfoil_mesh(section.profile(), 0.4 * c / 1e-6, AirfoilMesh(), MPI.COMM_WORLD)
+    tags = _split_wall(data.mesh, data.facet_tags, x0)
+    motion = MeshMotion(data.mesh, tags, (SOFT_WALL,))
+    p = motion.wall_points()
+    s = np.clip((p[:, 0] - x0) / (c - x0), 0.0, 1.0)
+    info = motion.move(np.c_[np.zeros(len(p)), -0.020 * s**2])
+    assert info["min_jacobian_ratio"] > 0.5, info
+    te = np.argmax(p[:, 0])
+    assert data.mesh.geometry.x[motion._node[motion.moving_dofs[te]], 1] == pytest.approx(
+        p[te, 1] - 0.020)

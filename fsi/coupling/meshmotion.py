@@ -212,6 +212,10 @@ class MeshMotion:
             w.x.array[:] = (d - dn) / dt
         return w
 
+    def start_unsteady(self) -> None:
+        """The current positions are both earlier time levels (a mesh at rest)."""
+        self._history = [self.d.x.array.copy(), self.d.x.array.copy()]
+
     def accept_step(self) -> None:
         """The current positions become the newest time level."""
         self._history = [self.d.x.array.copy(), self._history[0]]

@@ -74,7 +74,10 @@ class CoupleCase:
         model: "sst" or "laminar".
         solid_mesh: "coarse", "default" or "fine" (the wing's solid mesh preset).
         max_flow_iterations: pseudo time steps per flow solve.
-        cl_tol: a flow solve has converged when CL changed less than this over 10 iterations.
+        cl_tol: a flow solve has converged when CL changed less than this over 10 iterations,
+        cd_tol: ... and CD less than this (at 0 deg CL is converged by symmetry at once while
+            CD still drifts: without it, CD fell by 0.0007 between one-way and two-way at 0 deg
+            and 0 mL on an unchanged shape, measured).
     """
 
     speed_m_s: float = 0.40
@@ -86,6 +89,7 @@ class CoupleCase:
     solid_mesh: str = "coarse"
     max_flow_iterations: int = 300
     cl_tol: float = 1e-4
+    cd_tol: float = 1e-5
 
     def __post_init__(self):
         if not 0 < self.speed_m_s <= 5:
@@ -109,16 +113,22 @@ class CoupleCase:
             raise ParameterError("couple.max_flow_iterations", self.max_flow_iterations, ">= 1")
         if not self.cl_tol > 0:
             raise ParameterError("couple.cl_tol", self.cl_tol, "> 0")
+        if not self.cd_tol > 0:
+            raise ParameterError("couple.cd_tol", self.cd_tol, "> 0")
 
 
 def default_coupling() -> CouplingSettings:
-    """Coupling limits of the soft wing: 1e-4 of the interface displacement, or 1 um.
+    """Coupling of the soft wing: IQN-ILS without reuse, 1e-3 of the interface displacement.
 
-    The SST solves are converged on the lift to 1e-4, so the loads carry that much noise; a
-    tighter coupling tolerance would iterate on it.
+    The SST solves are converged on the lift (1e-4 over 10 iterations), so the loads carry
+    noise of that order: with a tolerance of 1e-4 the iteration went on for 6 more
+    iterations on it (measured at alpha 4 deg, 0 mL). Each inflation is a different static
+    problem: IQN-ILS columns reused from the previous one (built from those noise-level
+    iterations) sent the next one wandering for 5 iterations; without reuse both converge in
+    3 (measured, alpha 4 deg, 0 and 60 mL).
     """
-    return CouplingSettings(accelerator="iqn-ils", omega=0.5, rel_tol=1e-4, abs_tol=1e-6,
-                            max_iterations=20)
+    return CouplingSettings(accelerator="iqn-ils", omega=0.5, reuse=0, rel_tol=1e-3,
+                            abs_tol=1e-6, max_iterations=20)
 
 
 def coarse_fluid_mesh() -> AirfoilMesh:
@@ -141,7 +151,8 @@ class SoftWingFSI:
         c = self.section.chord_m
         polar = PolarCase(profile="naca0016", chord_m=c, speed_m_s=case.speed_m_s,
                           nu_m2_s=case.nu_m2_s, aoa_deg=list(case.aoa_deg), model=case.model,
-                          max_iterations=case.max_flow_iterations, cl_tol=case.cl_tol)
+                          max_iterations=case.max_flow_iterations, cl_tol=case.cl_tol,
+                          cd_tol=case.cd_tol)
         self.flow = SectionFlow(polar, mesh_opts, comm, profile=self.section.profile(),
                                 soft_from_x_m=self.section.insert_x_over_c * c)
         self.motion = MeshMotion(self.flow.mesh, self.flow.tags, (SOFT_WALL,))
@@ -294,20 +305,32 @@ def _figures(out: Path, records: list[dict], case: CoupleCase) -> None:
     for r in records:
         if "two_way" not in r:
             continue
-        fig, ax = plt.subplots(figsize=(7, 2.6))
-        for side, style, label in (("one_way", "--", "one-way (pressure)"),
-                                   ("two_way", "-", "two-way (pressure + flow)")):
-            for surf in ("profile_upper_m", "profile_lower_m"):
-                p = np.asarray(r[side][surf])
-                ax.plot(1e3 * p[:, 0], 1e3 * p[:, 1], style, color="C0" if side == "one_way"
-                        else "C3", label=label if surf == "profile_upper_m" else None)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [mm]")
-        ax.set_ylabel("y [mm]")
-        ax.legend(fontsize=7)
-        ax.set_title(f"alpha {r['alpha_deg']:g} deg, {r['inflation_mL']:g} mL: TE dy "
-                     f"{1e3 * r['one_way']['te_dy_m']:.2f} / {1e3 * r['two_way']['te_dy_m']:.2f}"
-                     f" mm, CL {r['one_way']['CL']:.3f} / {r['two_way']['CL']:.3f}", fontsize=8)
+        fig, axes = plt.subplots(1, 2, figsize=(11, 2.8), width_ratios=[2.2, 1])
+        for ax in axes:  # the whole section, and its aft 30 % enlarged
+            for side, style, label in (("one_way", "--", "one-way (pressure)"),
+                                       ("two_way", "-", "two-way (pressure + flow)")):
+                for surf in ("profile_upper_m", "profile_lower_m"):
+                    p = np.asarray(r[side][surf])
+                    ax.plot(1e3 * p[:, 0], 1e3 * p[:, 1], style,
+                            color="C0" if side == "one_way" else "C3",
+                            label=label if surf == "profile_upper_m" else None)
+            ax.set_xlabel("x [mm]")
+            ax.set_ylabel("y [mm]")
+            ax.grid(alpha=0.3)
+        axes[0].set_aspect("equal")
+        axes[0].legend(fontsize=7)
+        c = max(np.asarray(r["one_way"]["profile_upper_m"])[:, 0])
+        axes[1].set_xlim(700 * c, 1010 * c)
+        aft = np.vstack([np.asarray(r[sd][sf]) for sd in ("one_way", "two_way")
+                         for sf in ("profile_upper_m", "profile_lower_m")])
+        aft = aft[aft[:, 0] > 0.7 * c]
+        axes[1].set_ylim(1e3 * aft[:, 1].min() - 1, 1e3 * aft[:, 1].max() + 1)
+        axes[1].set_title("aft 30 %", fontsize=8)
+        axes[0].set_title(
+            f"alpha {r['alpha_deg']:g} deg, {r['inflation_mL']:g} mL: TE dy "
+            f"{1e3 * r['one_way']['te_dy_m']:.2f} / {1e3 * r['two_way']['te_dy_m']:.2f} mm, CL "
+            f"{r['one_way']['CL']:.3f} / {r['two_way']['CL']:.3f} (one-way / two-way)",
+            fontsize=8)
         fig.tight_layout()
         fig.savefig(out / "profiles" / f"a{r['alpha_deg']:+05.1f}_v{r['inflation_mL']:05.1f}.png",
                     dpi=130)

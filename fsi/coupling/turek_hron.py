@@ -238,6 +238,25 @@ def cfd1(opts: TurekHronMesh | None = None, comm=MPI.COMM_WORLD) -> dict:
             "wall_time_s": time.perf_counter() - t0}
 
 
+def build_fsi1(opts: TurekHronMesh, coupling: CouplingSettings, comm=MPI.COMM_WORLD):
+    """The FSI1 flow, structure and driver, the rigid steady flow solved (the first iterate).
+
+    Returns:
+        (driver, flow, solid).
+    """
+    params, _ = _parameters("FSI1")
+    flow, fdata = _flow(opts, params, comm)
+    solid, _ = _solid(opts, params, comm)
+    traction = solid.add_traction(WET)
+    motion = MeshMotion(fdata.mesh, fdata.facet_tags, (FLAP,))
+    log.info("FSI1: fluid %d dofs, solid %d dofs, %s", flow.num_dofs(), solid.num_dofs,
+             coupling.accelerator)
+    flow.solve_steady()
+    driver = PartitionedFSI(FlowInterface(flow, motion, (FLAP,), params["rho_f"]),
+                            SolidInterface(solid, traction, (WET,)), coupling, comm)
+    return driver, flow, solid
+
+
 def fsi1(opts: TurekHronMesh | None = None, coupling: CouplingSettings | None = None,
          comm=MPI.COMM_WORLD) -> dict:
     """FSI1: steady coupled flap at Re 20, Dirichlet-Neumann with the chosen accelerator."""
@@ -245,15 +264,7 @@ def fsi1(opts: TurekHronMesh | None = None, coupling: CouplingSettings | None = 
     coupling = coupling or CouplingSettings()
     params, ref = _parameters("FSI1")
     t0 = time.perf_counter()
-    flow, fdata = _flow(opts, params, comm)
-    solid, _ = _solid(opts, params, comm)
-    traction = solid.add_traction(WET)
-    motion = MeshMotion(fdata.mesh, fdata.facet_tags, (FLAP,))
-    log.info("FSI1: fluid %d dofs, solid %d dofs, %s", flow.num_dofs(), solid.num_dofs,
-             coupling.accelerator)
-    flow.solve_steady()  # the rigid flow is the first iterate's flow (warm start)
-    driver = PartitionedFSI(FlowInterface(flow, motion, (FLAP,), params["rho_f"]),
-                            SolidInterface(solid, traction, (WET,)), coupling, comm)
+    driver, flow, solid = build_fsi1(opts, coupling, comm)
     result = driver.solve_static()
     uA = _point_A(solid)
     drag, lift = _body_forces(flow, params["rho_f"])

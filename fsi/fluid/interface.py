@@ -73,6 +73,11 @@ class FlowInterface:
         self.flow.restore_state()
         self.motion.set_state(self._saved_d)
 
+    def start_unsteady(self) -> None:
+        """The current flow and mesh are the initial condition of a time integration."""
+        self.flow.start_unsteady()
+        self.motion.start_unsteady()
+
     def accept_step(self) -> None:
         """The time window converged: the mesh positions become a time level."""
         self.motion.accept_step()

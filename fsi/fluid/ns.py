@@ -463,14 +463,15 @@ class IncompressibleFlow:
         if not np.isfinite(value):
             raise ConvergenceError(f"flow: residual is not finite at {where}")
 
-    def solve_steady(self, monitor: Callable[[], float] | None = None,
+    def solve_steady(self, monitor: Callable[[], float | np.ndarray] | None = None,
                      monitor_tol: float | None = None) -> StepReport:
         """Steady state by pseudo-transient Newton (with the RANS model if there is one).
 
         Converged when the residual fell by ``steady_rtol`` (or below ``steady_atol``) and
         the turbulence model reports convergence, or, if ``monitor`` and ``monitor_tol`` are
-        given, when the monitored quantity (e.g. the lift coefficient) changed by less than
-        ``monitor_tol`` over the last ``MONITOR_WINDOW`` (10) iterations. (With 3 iterations
+        given, when the monitored quantity (e.g. the lift coefficient; an array: every
+        component) changed by less than ``monitor_tol`` over the last ``MONITOR_WINDOW`` (10)
+        iterations. (With 3 iterations
         of 1e-4 each, SST airfoil runs stopped with CL still drifting by 1e-2.)
 
         Raises:
@@ -504,14 +505,15 @@ class IncompressibleFlow:
                             **({"monitor": value} if value is not None else {})})
             log.debug("flow pseudo step %d: |R| = %.3e (rel %.2e), CFL %.3g %s%s", it, r,
                       r / r0 if r0 > 0 else 0.0, cfl, turb,
-                      f" monitor {value:.6g}" if value is not None else "")
+                      f" monitor {np.round(value, 6)}" if value is not None else "")
             converged = (r <= s.steady_rtol * r0 or r <= s.steady_atol)
             if self.turbulence is not None:
                 converged = converged and self.turbulence.converged()
             developing = self.turbulence is not None and self.turbulence.frozen()
             if monitor_tol is not None and len(history) > MONITOR_WINDOW and not developing:
                 last = [h["monitor"] for h in history[-MONITOR_WINDOW - 1:]]
-                converged = converged or bool(abs(last[-1] - last[0]) < monitor_tol)
+                change = np.abs(np.asarray(last[-1]) - np.asarray(last[0]))
+                converged = converged or bool(np.all(change < monitor_tol))
             if converged and it > 1:
                 break
             saved = self.w.x.array.copy()

@@ -43,6 +43,8 @@ class PolarCase:
         closed_te: sharp trailing edge (NACA: a4 = 0.1036).
         max_iterations: pseudo time steps per angle.
         cl_tol: convergence when CL changed less than this over the last 10 iterations.
+        cd_tol: and, if > 0, CD less than this (at 0 deg CL is converged by symmetry from the
+            start while CD may still drift).
         vortex_farfield: add the point vortex of the current lift to the farfield values.
     """
 
@@ -56,6 +58,7 @@ class PolarCase:
     closed_te: bool = True
     max_iterations: int = 300
     cl_tol: float = 1e-4
+    cd_tol: float = 0.0
     vortex_farfield: bool = True
 
     def __post_init__(self):
@@ -77,6 +80,8 @@ class PolarCase:
             raise ParameterError("max_iterations", self.max_iterations, ">= 1")
         if not self.cl_tol > 0:
             raise ParameterError("cl_tol", self.cl_tol, "> 0")
+        if self.cd_tol < 0:
+            raise ParameterError("cd_tol", self.cd_tol, ">= 0 (0: CD not monitored)")
 
     @property
     def speed(self) -> float:
@@ -189,13 +194,19 @@ class SectionFlow:
             u += gamma / (2 * math.pi) * np.vstack([-r[1], r[0]]) / r2
         return u
 
-    def _monitor(self) -> float:
-        """CL, and every 10 calls the farfield vortex updated to it."""
-        cl = self.coefficients()["CL"]
+    def _monitor(self) -> float | np.ndarray:
+        """CL (and CD scaled to CL's tolerance if ``cd_tol`` is set).
+
+        Every 10 calls the farfield vortex is updated to the current CL.
+        """
+        co = self.coefficients()
+        cl = co["CL"]
         self._calls += 1
         if self.case.vortex_farfield and self._calls % 10 == 0 and abs(cl) <= MAX_VORTEX_CL:
             self.cl = cl  # a transient (or diverging) lift must not drive the farfield
             self.flow.update_boundary_values()
+        if self.case.cd_tol > 0:
+            return np.array([cl, co["CD"] * self.case.cl_tol / self.case.cd_tol])
         return cl
 
     def coefficients(self) -> dict:

@@ -1,0 +1,120 @@
+"""Two-way coupled soft wing: how the hydrodynamic load changes the camber the pressure made.
+
+At U = 0.40 m/s (Re 9.2e4, k-omega SST) the soft wing is inflated (the paper's pressures for
+0..120 mL) and the flow solved twice: on the shape the chamber pressure alone gives (one-way,
+the paper's procedure) and on the shape of pressure plus flow load (two-way, Dirichlet-Neumann
+with IQN-ILS). Writes in OUT: ``couple.json`` / ``couple.csv`` (TE deflection, camber, CL, CD,
+CL/CD one-way and two-way, coupling iterations), ``table.md``, ``summary.png`` and one PNG of
+both profiles per case in ``profiles/``.
+
+* default (``make demo``): alpha = 4 deg, 0 / 30 / 60 mL, coarse meshes (about 10 min on 2
+  ranks);
+* ``--full``: alpha = 0, 4, 8 deg and 0, 15, 30, 60, 90, 120 mL (the issue's matrix);
+* ``--compare``: constant relaxation, Aitken and IQN-ILS on one case (alpha 4 deg, 60 mL),
+  the same flow start for each: ``accelerators.json`` and ``accelerators.png``.
+
+Run: ``mpiexec -n 2 python demos/soft_wing_fsi.py --out results/soft_wing_fsi [--full]``
+"""
+
+import argparse
+import copy
+import sys
+from pathlib import Path
+
+from mpi4py import MPI
+
+from fsi.coupling.accelerators import ACCELERATORS
+from fsi.coupling.softwing import (
+    CASE_TABLES,
+    SoftWingFSI,
+    coarse_fluid_mesh,
+    default_coupling,
+    run_couple,
+)
+from fsi.logs import setup_logging
+from fsi.plotting import plot_histories
+from fsi.results import write_json
+
+
+def table(records) -> str:
+    lines = ["| alpha [deg] | inflation [mL] | p [kPa] | TE dy one/two [mm] | camber one/two "
+             "[mm] | CL one/two | CD one/two | CL/CD one/two | coupling its |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        if "two_way" not in r:
+            lines.append(f"| {r['alpha_deg']:g} | {r['inflation_mL']:g} | stopped: "
+                         f"{r.get('error', '')} |||||||")
+            continue
+        o, t = r["one_way"], r["two_way"]
+        lines.append(
+            f"| {r['alpha_deg']:g} | {r['inflation_mL']:g} | {r['pressure_Pa'] / 1e3:.1f} | "
+            f"{1e3 * o['te_dy_m']:.2f} / {1e3 * t['te_dy_m']:.2f} | "
+            f"{1e3 * o['max_camber_m']:.2f} / {1e3 * t['max_camber_m']:.2f} | "
+            f"{o['CL']:.4f} / {t['CL']:.4f} | {o['CD']:.5f} / {t['CD']:.5f} | "
+            f"{o['CL_CD']:.2f} / {t['CL_CD']:.2f} | {r['coupling_iterations']}"
+            f"{'' if r['converged'] else ' (not converged)'} |")
+    return "\n".join(lines) + "\n"
+
+
+def compare(parts, out: Path, alpha: float = 4.0, volume: float = 60.0) -> dict:
+    """The three accelerators on one case, each from the same flow state."""
+    comm = MPI.COMM_WORLD
+    problem = SoftWingFSI(parts["couple"], parts["mesh"], parts["coupling"], comm)
+    problem.flow.alpha = alpha
+    problem.flow.flow.refresh_farfield()
+    problem.flow.flow.solve_steady(monitor=problem.flow._monitor,
+                                   monitor_tol=parts["couple"].cl_tol)
+    problem.flow.flow.save_state()  # the converged rigid-wing flow: every run starts here
+    start = problem.flow.cl
+    runs = {}
+    for name in ACCELERATORS:
+        problem.flow.flow.restore_state()
+        problem.flow.cl = start
+        problem.coupling = copy.deepcopy(parts["coupling"])
+        problem.coupling.accelerator = name
+        problem.new_structure()
+        r = problem.run_point(alpha, volume)
+        runs[name] = {"iterations": r["coupling_iterations"], "converged": r["converged"],
+                      "history": r["coupling_history"], "two_way": {
+                          k: r["two_way"][k] for k in ("te_dy_m", "CL", "CD")},
+                      "wall_time_s": r["wall_time_s"]}
+    result = {"alpha_deg": alpha, "inflation_mL": volume, "runs": runs,
+              "fluid_dofs": problem.flow.flow.num_dofs()}
+    write_json(out / "accelerators.json", result, comm)
+    if comm.rank == 0:
+        plot_histories(out / "accelerators.png", {
+            n: ([h["iteration"] for h in r["history"]], [h["relative"] for h in r["history"]])
+            for n, r in runs.items()}, "coupling iteration", "|r| / |x~|",
+            title=f"soft wing, alpha {alpha:g} deg, {volume:g} mL")
+    return result
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results/soft_wing_fsi")
+    ap.add_argument("--full", action="store_true", help="alpha 0/4/8 deg x 0..120 mL")
+    ap.add_argument("--compare", action="store_true", help="compare the accelerators")
+    ap.add_argument("-q", "--quiet", action="store_true")
+    args = ap.parse_args()
+    setup_logging(-1 if args.quiet else 0)
+    out = Path(args.out)
+    parts = {name: cls() for name, cls in CASE_TABLES.items()}
+    parts["mesh"], parts["coupling"] = coarse_fluid_mesh(), default_coupling()
+    if args.compare:
+        res = compare(parts, out)
+        if MPI.COMM_WORLD.rank == 0:
+            print({n: r["iterations"] for n, r in res["runs"].items()})
+        return 0 if all(r["converged"] for r in res["runs"].values()) else 3
+    if not args.full:
+        parts["couple"].aoa_deg = [4.0]
+        parts["couple"].inflation_mL = [0.0, 30.0, 60.0]
+    records = run_couple(parts, out)
+    text = table(records)
+    if MPI.COMM_WORLD.rank == 0:
+        (out / "table.md").write_text(text)
+        print(text)
+    return 0 if all(r["converged"] for r in records) else 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())
