@@ -7,7 +7,7 @@ with IQN-ILS). Writes in OUT: ``couple.json`` / ``couple.csv`` (TE deflection, c
 CL/CD one-way and two-way, coupling iterations), ``table.md``, ``summary.png`` and one PNG of
 both profiles per case in ``profiles/``.
 
-* default (``make demo``): alpha = 4 deg, 0 / 30 / 60 mL, coarse meshes (about 10 min on 2
+* default (``make demo``): alpha = 4 deg, 0 / 30 / 60 mL, coarse meshes (about 4 min on 2
   ranks);
 * ``--full``: alpha = 0, 4, 8 deg and 0, 15, 30, 60, 90, 120 mL (the issue's matrix);
 * ``--compare``: constant relaxation, Aitken and IQN-ILS on one case (alpha 4 deg, 60 mL),
@@ -62,8 +62,7 @@ def compare(parts, out: Path, alpha: float = 4.0, volume: float = 60.0) -> dict:
     problem = SoftWingFSI(parts["couple"], parts["mesh"], parts["coupling"], comm)
     problem.flow.alpha = alpha
     problem.flow.flow.refresh_farfield()
-    problem.flow.flow.solve_steady(monitor=problem.flow._monitor,
-                                   monitor_tol=parts["couple"].cl_tol)
+    problem.flow.converge()
     problem.flow.flow.save_state()  # the converged rigid-wing flow: every run starts here
     start = problem.flow.cl
     runs = {}

@@ -234,6 +234,37 @@ def test_turek_hron_fsi1():
     assert r["force_balance"]["moment_rel_difference"] < 1e-10
 
 
+def test_fsi1_that_does_not_converge_stops_with_its_history(tmp_path):
+    """Two coupling iterations are not enough: exit code 3, and result.json keeps the
+    residual history and the last iterate's numbers."""
+    import json
+
+    from fsi.cli import main
+
+    code = main(["bench", "turek-hron", "fsi1", "--mesh", "coarse", "--max-it", "2", "--out",
+                 str(tmp_path), "-q"])
+    assert code == 3
+    r = json.loads((tmp_path / "result.json").read_text())
+    assert not r["converged"] and len(r["history"]) == 2
+    assert r["history"][1]["relative"] < r["history"][0]["relative"]
+    assert abs(r["uy_A_m_rel_error"]) < 0.5  # the last iterate, near the answer
+
+
+def test_solid_interface_turns_nodal_forces_into_an_equal_load():
+    """Nodal forces -> nominal traction by the interface mass matrix: the traction's
+    integral equals the sum of the nodal forces to round-off."""
+    from fsi.coupling.turek_hron import WET, TurekHronMesh, _parameters, _solid
+    from fsi.solid.interface import SolidInterface
+
+    solid, _ = _solid(TurekHronMesh.preset("coarse"), _parameters("FSI1")[0], MPI.COMM_WORLD)
+    traction = solid.add_traction(WET)
+    interface = SolidInterface(solid, traction, (WET,))
+    f = np.random.default_rng(3).normal(size=interface.points.shape)
+    interface.set_forces(f)
+    total = MPI.COMM_WORLD.allreduce(f.sum(axis=0), op=MPI.SUM)
+    assert np.abs(interface.load_total() - total).max() < 1e-12 * np.abs(f).sum()
+
+
 def test_bench_turek_hron_cli_refuses_bad_input(capsys):
     from fsi.cli import main
 

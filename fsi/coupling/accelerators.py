@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from mpi4py import MPI
 
-from fsi.errors import ParameterError
+from fsi.errors import ParameterError, check_ranges
 
 
 def dot(a: np.ndarray, b: np.ndarray, comm: MPI.Comm) -> float:
@@ -243,20 +243,15 @@ class CouplingSettings:
     abs_tol: float = 0.0
 
     def __post_init__(self):
-        if self.accelerator not in ACCELERATORS:
-            raise ParameterError("coupling.accelerator", self.accelerator,
-                                 "|".join(ACCELERATORS))
-        _check_omega("coupling.omega", self.omega)
-        if self.max_iterations < 1:
-            raise ParameterError("coupling.max_iterations", self.max_iterations, ">= 1")
-        if not 0.0 < self.rel_tol < 1.0:
-            raise ParameterError("coupling.rel_tol", self.rel_tol, "(0, 1)")
-        if self.abs_tol < 0.0:
-            raise ParameterError("coupling.abs_tol", self.abs_tol, ">= 0 m")
-        if self.reuse < 0:
-            raise ParameterError("coupling.reuse", self.reuse, ">= 0")
-        if not 0.0 < self.filter_eps < 1.0:
-            raise ParameterError("coupling.filter_eps", self.filter_eps, "(0, 1)")
+        check_ranges("coupling", self, {
+            "accelerator": (self.accelerator in ACCELERATORS, "|".join(ACCELERATORS)),
+            "omega": (0.0 < self.omega <= 1.0, "(0, 1]"),
+            "reuse": (self.reuse >= 0, ">= 0"),
+            "filter_eps": (0.0 < self.filter_eps < 1.0, "(0, 1)"),
+            "max_iterations": (self.max_iterations >= 1, ">= 1"),
+            "rel_tol": (0.0 < self.rel_tol < 1.0, "(0, 1)"),
+            "abs_tol": (self.abs_tol >= 0.0, ">= 0 m"),
+        })
 
     def make(self, comm: MPI.Comm = MPI.COMM_WORLD) -> Accelerator:
         """The accelerator these settings describe."""

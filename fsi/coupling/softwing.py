@@ -28,7 +28,7 @@ from mpi4py import MPI
 from fsi.coupling.accelerators import CouplingSettings
 from fsi.coupling.meshmotion import MeshMotion
 from fsi.coupling.partitioned import CouplingError, PartitionedFSI
-from fsi.errors import ConvergenceError, ParameterError
+from fsi.errors import ConvergenceError, ParameterError, check_ranges
 from fsi.fluid.airfoil import AirfoilMesh
 from fsi.fluid.interface import FlowInterface
 from fsi.fluid.polar import SOFT_WALL, PolarCase, SectionFlow
@@ -92,29 +92,22 @@ class CoupleCase:
     cd_tol: float = 1e-5
 
     def __post_init__(self):
-        if not 0 < self.speed_m_s <= 5:
-            raise ParameterError("couple.speed_m_s", self.speed_m_s, "(0, 5] m/s")
-        if not self.nu_m2_s > 0:
-            raise ParameterError("couple.nu_m2_s", self.nu_m2_s, "> 0 m^2/s")
-        if not 500 <= self.rho_kg_m3 <= 2000:
-            raise ParameterError("couple.rho_kg_m3", self.rho_kg_m3, "[500, 2000] kg/m^3")
-        if not self.aoa_deg or any(not -15 <= a <= 15 for a in self.aoa_deg):
-            raise ParameterError("couple.aoa_deg", self.aoa_deg, "angles in [-15, 15] deg")
-        if not self.inflation_mL:
-            raise ParameterError("couple.inflation_mL", self.inflation_mL, "at least one")
-        for v in self.inflation_mL:
-            inflation_pressure_Pa(v)
-        if self.model not in ("sst", "laminar"):
-            raise ParameterError("couple.model", self.model, "sst|laminar")
-        if self.solid_mesh not in sw.MESH_PRESETS_M:
-            raise ParameterError("couple.solid_mesh", self.solid_mesh,
-                                 "|".join(sw.MESH_PRESETS_M))
-        if self.max_flow_iterations < 1:
-            raise ParameterError("couple.max_flow_iterations", self.max_flow_iterations, ">= 1")
-        if not self.cl_tol > 0:
-            raise ParameterError("couple.cl_tol", self.cl_tol, "> 0")
-        if not self.cd_tol > 0:
-            raise ParameterError("couple.cd_tol", self.cd_tol, "> 0")
+        lo, hi = INFLATION_RANGE_ML
+        check_ranges("couple", self, {
+            "speed_m_s": (0 < self.speed_m_s <= 5, "(0, 5] m/s"),
+            "nu_m2_s": (self.nu_m2_s > 0, "> 0 m^2/s"),
+            "rho_kg_m3": (500 <= self.rho_kg_m3 <= 2000, "[500, 2000] kg/m^3"),
+            "aoa_deg": (bool(self.aoa_deg) and all(-15 <= a <= 15 for a in self.aoa_deg),
+                        "angles in [-15, 15] deg"),
+            "inflation_mL": (bool(self.inflation_mL)
+                             and all(lo <= v <= hi for v in self.inflation_mL),
+                             f"volumes in [{lo:g}, {hi:g}] mL"),
+            "model": (self.model in ("sst", "laminar"), "sst|laminar"),
+            "solid_mesh": (self.solid_mesh in sw.MESH_PRESETS_M, "|".join(sw.MESH_PRESETS_M)),
+            "max_flow_iterations": (self.max_flow_iterations >= 1, ">= 1"),
+            "cl_tol": (self.cl_tol > 0, "> 0"),
+            "cd_tol": (self.cd_tol > 0, "> 0"),
+        })
 
 
 def default_coupling() -> CouplingSettings:
@@ -157,13 +150,9 @@ class SoftWingFSI:
                                 soft_from_x_m=self.section.insert_x_over_c * c)
         self.motion = MeshMotion(self.flow.mesh, self.flow.tags, (SOFT_WALL,))
         self.flow_interface = FlowInterface(self.flow.flow, self.motion, (SOFT_WALL,),
-                                            case.rho_kg_m3, steady=self._steady)
+                                            case.rho_kg_m3, steady=self.flow.converge)
         self.wing = None
         self.driver = None
-
-    def _steady(self):
-        return self.flow.flow.solve_steady(monitor=self.flow._monitor,
-                                           monitor_tol=self.case.cl_tol)
 
     def new_structure(self) -> None:
         """A fresh, undeformed wing structure (for a new angle of attack)."""
@@ -238,7 +227,8 @@ def run_couple(parts: dict, out, comm=MPI.COMM_WORLD) -> list[dict]:
 
     Writes couple.json (every point, one-way and two-way, coupling histories), couple.csv,
     case.toml (the resolved case with a results table), a PNG of both profiles per point
-    (profiles/) and summary.png.
+    (profiles/) and summary.png. An angle stops at its first failed point (recorded with its
+    error): the larger inflations would start from that unconverged state.
     """
     case, mesh_opts, coupling = parts["couple"], parts["mesh"], parts["coupling"]
     out = Path(out)

@@ -22,7 +22,7 @@ from mpi4py import MPI
 
 from fsi.coupling.accelerators import CouplingSettings
 from fsi.coupling.meshmotion import MeshMotion
-from fsi.coupling.partitioned import PartitionedFSI
+from fsi.coupling.partitioned import CouplingError, CouplingResult, PartitionedFSI
 from fsi.data import benchmarks
 from fsi.errors import ParameterError
 from fsi.fluid.interface import FlowInterface
@@ -265,7 +265,11 @@ def fsi1(opts: TurekHronMesh | None = None, coupling: CouplingSettings | None = 
     params, ref = _parameters("FSI1")
     t0 = time.perf_counter()
     driver, flow, solid = build_fsi1(opts, coupling, comm)
-    result = driver.solve_static()
+    try:
+        result = driver.solve_static()
+    except CouplingError as exc:  # report what was reached: the last iterate is kept
+        log.error("FSI1: %s", exc)
+        result = CouplingResult(False, len(exc.history), exc.history)
     uA = _point_A(solid)
     drag, lift = _body_forces(flow, params["rho_f"])
     out = {"case": "FSI1", "ux_A_m": float(uA[0]), "uy_A_m": float(uA[1]), "drag": drag,

@@ -209,6 +209,14 @@ class SectionFlow:
             return np.array([cl, co["CD"] * self.case.cl_tol / self.case.cd_tol])
         return cl
 
+    def converge(self):
+        """Steady solve from the current state, converged on the monitored coefficients.
+
+        Returns the flow's StepReport; raises ConvergenceError on divergence (the state
+        before the failing step is kept).
+        """
+        return self.flow.solve_steady(monitor=self._monitor, monitor_tol=self.case.cl_tol)
+
     def coefficients(self) -> dict:
         c, U = self.case.chord_m, self.case.speed
         f = self.flow.forces(self.walls if len(self.walls) > 1 else WALL,
@@ -241,7 +249,7 @@ class SectionFlow:
         self.flow.save_state()
         cl_saved = self.cl
         try:
-            report = self.flow.solve_steady(monitor=self._monitor, monitor_tol=self.case.cl_tol)
+            report = self.converge()
             converged, its = report.converged, report.iterations
         except ConvergenceError as exc:
             log.warning("alpha = %g deg: %s", alpha_deg, exc)
