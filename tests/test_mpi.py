@@ -63,18 +63,24 @@ def test_section_polar_serial_and_parallel_agree():
     assert rel.max() < 1e-6, rel
 
 
+def _relative_spread(run) -> np.ndarray:
+    """|run(world) - run(self)| / |run(self)| for a function of the communicator."""
+    world, alone = (np.asarray(run(comm)) for comm in (MPI.COMM_WORLD, MPI.COMM_SELF))
+    return np.abs(world - alone) / np.abs(alone)
+
+
 @pytest.mark.mpi
 def test_turek_hron_fsi1_serial_and_parallel_agree():
     """Coupled FSI1 (coarse meshes, IQN-ILS to 1e-8): uy_A, drag, lift on 1 and 2 ranks."""
     from fsi.coupling.accelerators import CouplingSettings
     from fsi.coupling.turek_hron import TurekHronMesh, fsi1
 
-    results = {}
-    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+    def run(comm):
         r = fsi1(TurekHronMesh.preset("coarse"), CouplingSettings("iqn-ils"), comm=comm)
         assert r["converged"]
-        results[name] = np.array([r["ux_A_m"], r["uy_A_m"], r["drag"], r["lift"]])
-    rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
+        return [r["ux_A_m"], r["uy_A_m"], r["drag"], r["lift"]]
+
+    rel = _relative_spread(run)
     assert rel.max() < 1e-6, rel
 
 
@@ -85,14 +91,13 @@ def test_soft_wing_coupling_serial_and_parallel_agree():
 
     from fsi.coupling.softwing import SoftWingFSI
 
-    results = {}
-    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+    def run(comm):
         parts = _laminar_wing_case()
         problem = SoftWingFSI(parts["couple"], parts["mesh"], parts["coupling"], comm)
         problem.new_structure()
         r = problem.run_point(4.0, 30.0)
         assert r["converged"]
-        results[name] = np.array([r["two_way"]["te_dy_m"], r["two_way"]["CL"],
-                                  r["two_way"]["CD"]])
-    rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"])
+        return [r["two_way"][k] for k in ("te_dy_m", "CL", "CD")]
+
+    rel = _relative_spread(run)
     assert rel.max() < 1e-6, rel
