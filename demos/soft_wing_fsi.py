@@ -11,7 +11,10 @@ both profiles per case in ``profiles/``.
   ranks);
 * ``--full``: alpha = 0, 4, 8 deg and 0, 15, 30, 60, 90, 120 mL (the issue's matrix);
 * ``--compare``: constant relaxation, Aitken and IQN-ILS on one case (alpha 4 deg, 60 mL),
-  the same flow start for each: ``accelerators.json`` and ``accelerators.png``.
+  the same flow start for each: ``accelerators.json`` and ``accelerators.png``;
+* ``--tol`` / ``--flow-tol`` / ``--flow-its``: the coupling tolerance |r|/|x~| (default 1e-3),
+  the flow's (CL change over 10 pseudo steps, default 1e-4; CD a tenth of it) and its pseudo
+  steps per solve (default 300).
 
 Run: ``mpiexec -n 2 python demos/soft_wing_fsi.py --out results/soft_wing_fsi [--full]``
 """
@@ -93,12 +96,25 @@ def main() -> int:
     ap.add_argument("--out", default="results/soft_wing_fsi")
     ap.add_argument("--full", action="store_true", help="alpha 0/4/8 deg x 0..120 mL")
     ap.add_argument("--compare", action="store_true", help="compare the accelerators")
+    ap.add_argument("--tol", type=float, help="coupling |r|/|x~| to reach (default 1e-3)")
+    ap.add_argument("--flow-tol", type=float,
+                    help="flow convergence: CL change over 10 steps (default 1e-4; CD: a tenth)")
+    ap.add_argument("--flow-its", type=int, help="pseudo steps per flow solve (default 300)")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args()
     setup_logging(-1 if args.quiet else 0)
     out = Path(args.out)
     parts = {name: cls() for name, cls in CASE_TABLES.items()}
     parts["mesh"], parts["coupling"] = coarse_fluid_mesh(), default_coupling()
+    if args.tol is not None:
+        parts["coupling"].rel_tol = args.tol
+        parts["coupling"].abs_tol = 0.0
+    if args.flow_tol is not None:
+        parts["couple"].cl_tol, parts["couple"].cd_tol = args.flow_tol, 0.1 * args.flow_tol
+    if args.flow_its is not None:
+        parts["couple"].max_flow_iterations = args.flow_its
+    parts["coupling"].__post_init__()
+    parts["couple"].__post_init__()
     if args.compare:
         res = compare(parts, out)
         if MPI.COMM_WORLD.rank == 0:
