@@ -20,7 +20,7 @@ Run: ``mpiexec -n 2 python demos/soft_wing_fsi.py --out results/soft_wing_fsi [-
 """
 
 import argparse
-import copy
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -63,8 +63,7 @@ def compare(parts, out: Path, alpha: float = 4.0, volume: float = 60.0) -> dict:
     """The three accelerators on one case, each from the same flow state."""
     comm = MPI.COMM_WORLD
     problem = SoftWingFSI(parts["couple"], parts["mesh"], parts["coupling"], comm)
-    problem.flow.alpha = alpha
-    problem.flow.flow.refresh_farfield()
+    problem.flow.set_alpha(alpha)
     problem.flow.converge()
     problem.flow.flow.save_state()  # the converged rigid-wing flow: every run starts here
     start = problem.flow.cl
@@ -72,8 +71,7 @@ def compare(parts, out: Path, alpha: float = 4.0, volume: float = 60.0) -> dict:
     for name in ACCELERATORS:
         problem.flow.flow.restore_state()
         problem.flow.cl = start
-        problem.coupling = copy.deepcopy(parts["coupling"])
-        problem.coupling.accelerator = name
+        problem.coupling = dataclasses.replace(parts["coupling"], accelerator=name)
         problem.new_structure()
         r = problem.run_point(alpha, volume)
         runs[name] = {"iterations": r["coupling_iterations"], "converged": r["converged"],

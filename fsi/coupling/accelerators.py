@@ -22,6 +22,7 @@ same steps. An accelerator never decides convergence (see :mod:`fsi.coupling.con
   W\alpha`. With no columns yet (first iteration) it relaxes by :math:`\omega_0`.
 """
 
+import abc
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +46,7 @@ def _check_omega(name: str, value: float) -> None:
         raise ParameterError(name, value, "(0, 1]")
 
 
-class Accelerator:
+class Accelerator(abc.ABC):
     """Base: ``update(x, x_tilde) -> next x``; ``next_window()`` between time windows."""
 
     name = ""
@@ -54,10 +55,11 @@ class Accelerator:
         self.comm = comm
         self.omega = np.nan  # last relaxation factor (reported in the coupling log)
 
+    @abc.abstractmethod
     def update(self, x: np.ndarray, x_tilde: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """The next iterate from the one that went in (x) and what came out (x_tilde)."""
 
-    def next_window(self) -> None:
+    def next_window(self) -> None:  # noqa: B027 (a hook: nothing to forget by default)
         """The current window converged: forget what is window-local."""
 
 

@@ -12,6 +12,8 @@ Each measure looks at the pair (x, x_tilde) of an iteration, with the residual
 The driver stops a window when one of its measures is met (relative, or absolute if set).
 """
 
+import abc
+
 import numpy as np
 from mpi4py import MPI
 
@@ -19,7 +21,7 @@ from fsi.coupling.accelerators import norm
 from fsi.errors import ParameterError
 
 
-class Measure:
+class Measure(abc.ABC):
     """Base: ``check(x, x_tilde) -> bool``; ``value`` is the last measured quantity."""
 
     name = ""
@@ -34,10 +36,11 @@ class Measure:
         self.value = self._measure(x, x_tilde)
         return bool(self.value < self.limit)
 
+    @abc.abstractmethod
     def _measure(self, x, x_tilde) -> float:
-        raise NotImplementedError
+        """The measured quantity of one iteration."""
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 (a hook: most measures keep no state)
         """A new window starts."""
 
 

@@ -78,7 +78,6 @@ class PartitionedFSI:
         self.x = structure.displacement().ravel()
         self.gdim = structure.points.shape[1]
         self.window = 0
-        self.history: list[dict] = []  # every iteration of every window
         self.solid_forces = np.zeros_like(structure.points)
         self.fluid_forces = np.zeros_like(flow.force_points)
 
@@ -164,7 +163,6 @@ class PartitionedFSI:
                 self.accelerator.next_window()
                 if dt is not None:
                     self.flow.accept_step()
-                self.history += history
                 return CouplingResult(True, k, history, time.perf_counter() - t0)
             x = self.accelerator.update(x, x_tilde)
             record["omega"] = float(self.accelerator.omega)
@@ -176,7 +174,6 @@ class PartitionedFSI:
                      r_abs, record["relative"],
                      f"{record['omega']:.4f}" if np.isfinite(record["omega"])
                      else f"(IQN-ILS, {columns} columns)")
-        self.history += history
         self.x = x_tilde  # the last iterate: the structure's state matches it
         raise CouplingError(
             f"coupling window {self.window} not converged in {s.max_iterations} iterations "

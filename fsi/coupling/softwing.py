@@ -183,8 +183,7 @@ class SoftWingFSI:
         The structure's current state (the previous inflation) is the starting point.
         """
         t0 = time.perf_counter()
-        self.flow.alpha = float(alpha_deg)
-        self.flow.flow.refresh_farfield()
+        self.flow.set_alpha(alpha_deg)
         pressure = inflation_pressure_Pa(volume_mL)
         # one-way: the chamber pressure alone (the hydrodynamic load removed); an unloaded
         # fresh structure is already there (its residual is round-off: nothing to solve)

@@ -159,8 +159,12 @@ def solid_mesh(opts: TurekHronMesh, comm=MPI.COMM_WORLD):
 
 
 def _parameters(case: str) -> tuple[dict, dict]:
+    """(parameters, reference results) of a case; CFD1 is FSI1's fluid at its own U_mean."""
     ref = benchmarks()["turek_hron_2006"]
-    return ref["parameters"].get(case, ref["parameters"]["FSI1"]), ref["results"][case]
+    if case == "CFD1":
+        return {**ref["parameters"]["FSI1"], "Umean": ref["results"]["CFD1"]["Umean"]}, \
+            ref["results"]["CFD1"]
+    return ref["parameters"][case], ref["results"][case]
 
 
 def _solid(opts: TurekHronMesh, params: dict, comm):
@@ -226,7 +230,6 @@ def cfd1(opts: TurekHronMesh | None = None, comm=MPI.COMM_WORLD) -> dict:
     """CFD1: steady flow at Re 20 around the rigid cylinder and flap."""
     opts = opts or TurekHronMesh()
     params, ref = _parameters("CFD1")
-    params = {**_parameters("FSI1")[0], "Umean": ref["Umean"]}
     t0 = time.perf_counter()
     flow, _ = _flow(opts, params, comm)
     report = flow.solve_steady()

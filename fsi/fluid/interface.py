@@ -47,7 +47,7 @@ class FlowInterface:
             nodal forces at :attr:`force_points`, (n, gdim) [N/m].
         """
         self.motion.move(displacement)
-        if getattr(self.flow.turbulence, "update_wall_distance", None):
+        if self.flow.turbulence is not None:  # RANS: the walls moved
             self.flow.turbulence.update_wall_distance()
         if dt is None:
             self.flow.mesh_velocity.x.array[:] = 0.0

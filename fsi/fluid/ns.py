@@ -642,6 +642,12 @@ class IncompressibleFlow:
             (current coordinates (n, gdim) [m], indices into the mixed
             state (n, gdim)), the node order of :meth:`nodal_forces`.
         """
+        nodes, in_W = self._wall_node_data(tags)
+        points = self.V.tabulate_dof_coordinates()[nodes, : self.gdim]
+        return points, in_W
+
+    def _wall_node_data(self, tags):
+        """(owned velocity nodes, their indices in the mixed state) of ``tags``, built once."""
         key = ("nodes", tuple(np.atleast_1d(tags)))
         if key not in self._force_cache:
             fdim = self.mesh.topology.dim - 1
@@ -649,11 +655,8 @@ class IncompressibleFlow:
             nodes = fem.locate_dofs_topological(self.V, fdim, self._facets(key[1]))
             nodes = nodes[nodes < self.V.dofmap.index_map.size_local]
             in_W = np.asarray(self._V_to_W).ravel()[(nodes[:, None] * bs + np.arange(bs)).ravel()]
-            in_W = in_W.reshape(-1, bs)
-            self._force_cache[key] = (nodes, in_W)
-        nodes, in_W = self._force_cache[key]
-        points = self.V.tabulate_dof_coordinates()[nodes, : self.gdim]
-        return points, in_W
+            self._force_cache[key] = (nodes, in_W.reshape(-1, bs))
+        return self._force_cache[key]
 
     def nodal_forces(self, tags, rho: float = 1.0) -> np.ndarray:
         """Force on each owned wall node of ``tags`` (:meth:`wall_nodes` order), (n, gdim) [N/m].
@@ -661,7 +664,7 @@ class IncompressibleFlow:
         The reaction of the discrete momentum equation: the consistent nodal forces whose sum is
         the force of :meth:`forces`.
         """
-        _, in_W = self.wall_nodes(tags)
+        _, in_W = self._wall_node_data(tags)
         self._residual_raw()
         return -rho * self._b_raw.array_r[in_W]
 

@@ -209,6 +209,11 @@ class SectionFlow:
             return np.array([cl, co["CD"] * self.case.cl_tol / self.case.cd_tol])
         return cl
 
+    def set_alpha(self, alpha_deg: float) -> None:
+        """Rotate the freestream to ``alpha_deg`` (the farfield values follow)."""
+        self.alpha = float(alpha_deg)
+        self.flow.refresh_farfield()
+
     def converge(self):
         """Steady solve from the current state, converged on the monitored coefficients.
 
@@ -243,8 +248,7 @@ class SectionFlow:
 
     def solve(self, alpha_deg: float) -> dict:
         """Converge the flow at ``alpha_deg`` from the current state."""
-        self.alpha = float(alpha_deg)
-        self.flow.refresh_farfield()
+        self.set_alpha(alpha_deg)
         t0 = time.perf_counter()
         self.flow.save_state()
         cl_saved = self.cl

@@ -46,7 +46,6 @@ class SolidInterface:
         fdim = mesh.topology.dim - 1
         facets = np.unique(np.concatenate([solid.facet_tags.find(t) for t in tags]))
         nodes = fem.locate_dofs_topological(V, fdim, facets)
-        self._all_nodes = nodes
         self.nodes = nodes[nodes < V.dofmap.index_map.size_local]
         self.points = V.tabulate_dof_coordinates()[self.nodes, : self.gdim]
         # interface mass matrix, identity on every other dof
@@ -68,7 +67,6 @@ class SolidInterface:
         self._ksp.getPC().setType("lu")
         self._ksp.getPC().setFactorSolverType("mumps")
         self._rhs = M.createVecRight()
-        self._M = M
         self._saved_traction = traction.x.array.copy()
 
     def set_forces(self, forces: np.ndarray) -> None:
@@ -129,9 +127,3 @@ class SolidInterface:
     def restore_state(self) -> None:
         self.solid.restore_state()
         self.traction.x.array[:] = self._saved_traction
-
-
-def total(values: np.ndarray, comm: MPI.Comm) -> np.ndarray:
-    """Sum of owned nodal vectors over all ranks."""
-    return comm.allreduce(np.asarray(values).reshape(-1, values.shape[-1]).sum(axis=0),
-                          op=MPI.SUM)
