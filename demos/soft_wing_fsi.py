@@ -34,6 +34,7 @@ from fsi.coupling.softwing import (
     default_coupling,
     run_couple,
 )
+from fsi.errors import ParameterError
 from fsi.logs import setup_logging
 from fsi.plotting import plot_histories
 from fsi.results import write_json
@@ -130,4 +131,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except ParameterError as exc:  # bad input: the message and exit code 2, no traceback
+        sys.stderr.write(f"soft_wing_fsi: error: {exc}\n")
+        sys.exit(2)
