@@ -51,6 +51,13 @@ bench: venv
 	$(VENV)/bin/mpiexec -n 2 $(PY) bench/run.py --fluid --out results/bench
 	$(VENV)/bin/mpiexec -n 2 $(PY) bench/run.py --glider coarse default --out results/bench
 
+# The paper's whole study on the coarse preset (cached: a rerun skips what is done), then its
+# report and figures copied to docs/paper/ (the README's gallery).
+paper: venv
+	$(MPIEXEC) -n $(NP) $(VENV)/bin/fsi study paper --preset coarse --out results/paper
+	rm -rf docs/paper && mkdir -p docs/paper
+	cp -r results/paper/report.md results/paper/figures docs/paper/
+
 lint: venv
 	$(VENV)/bin/ruff check fsi tests demos bench
 

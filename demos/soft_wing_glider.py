@@ -15,7 +15,7 @@ what is done. Writes in OUT:
   the right wing and -V on the left (full model, both halves meshed).
 
 Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points; about 2.5 min
-each on 2 cores). Run:
+each on 2 cores). ``fsi study paper`` runs the same study as part of the paper's. Run:
 ``mpiexec -n 2 python demos/soft_wing_glider.py --out results/soft_wing_glider``
 """
 
@@ -28,10 +28,16 @@ from mpi4py import MPI
 from fsi.cli import _join_negative_values
 from fsi.errors import ParameterError
 from fsi.fluid.polar import parse_aoa
-from fsi.glider.flow import GliderCase, GliderFlow
-from fsi.glider.geometry import GliderModel
-from fsi.glider.polar import run_glider_polar
-from fsi.glider.softwing import SOFT_SCALE, check_inflation, deformed_section, soft_glider
+from fsi.glider.flow import GliderCase
+from fsi.glider.softwing import (
+    ROLL_KEYS,
+    SoftGliderRun,
+    check_inflation,
+    max_efficiency,
+    plot_by_inflation,
+    roll_point,
+    soft_polar,
+)
 from fsi.logs import setup_logging
 from fsi.results import write_csv, write_json
 
@@ -41,96 +47,6 @@ def _floats(text: str, name: str) -> list[float]:
         return parse_aoa(text)
     except ParameterError:
         raise ParameterError(name, text, "a,b,c or start:stop:step") from None
-
-
-def polars(args, out: Path, comm) -> list[dict]:
-    rows = []
-    glider = soft_glider()
-    for speed in args.speed:
-        for v in args.inflation:
-            section = deformed_section(v, cache=out / "sections", comm=comm)
-            case = GliderCase(speed_m_s=speed, scale=SOFT_SCALE, aoa_deg=args.aoa,
-                              preset=args.preset, model=args.model, cfl_max=args.cfl_max)
-            sections = (section, section)  # [m] at the scaled glider's size
-            result = run_glider_polar(case, out / f"U{speed:g}" / f"{v:g}mL", glider,
-                                      sections=sections, comm=comm, fields=False)
-            rows += [{"speed_m_s": speed, "inflation_mL": v, **{
-                k: r[k] for k in ("alpha_deg", "CL", "CD", "CM_pitch", "eta", "converged")}}
-                for r in result]
-    return rows
-
-
-def best(rows: list[dict]) -> list[dict]:
-    out = []
-    for speed in sorted({r["speed_m_s"] for r in rows}):
-        at = [r for r in rows if r["speed_m_s"] == speed and r["converged"]]
-        rigid = [r["eta"] for r in at if r["inflation_mL"] == 0]
-        for v in sorted({r["inflation_mL"] for r in at}):
-            pts = [r for r in at if r["inflation_mL"] == v]
-            top = max(pts, key=lambda r: r["eta"])
-            # a gain is a ratio of positive efficiencies (rigid at one angle only: CL ~ 0)
-            gain = 100 * (top["eta"] / max(rigid) - 1) if rigid and max(rigid) > 0 \
-                else float("nan")
-            out.append({"speed_m_s": speed, "inflation_mL": v, "eta_max": top["eta"],
-                        "alpha_deg": top["alpha_deg"], "gain_percent": gain})
-    return out
-
-
-def roll(args, out: Path, comm) -> list[dict]:
-    rows = []
-    glider = soft_glider().scaled(SOFT_SCALE)
-    for v in args.roll:
-        right = deformed_section(v, cache=out / "sections", comm=comm)
-        left = deformed_section(-v, cache=out / "sections", comm=comm)
-        case = GliderCase(speed_m_s=args.speed[0], scale=SOFT_SCALE, preset=args.preset,
-                          model=args.model, half=False, cfl_max=args.cfl_max)
-        row = GliderFlow(GliderModel(glider, 0.0, sections=(right, left), half=False), case,
-                         comm).solve()
-        rows.append({"delta_inflation_mL": v, "CM_roll": row["CM_roll"], "CL": row["CL"],
-                     "CD": row["CD"], "converged": row["converged"]})
-    return rows
-
-
-def plots(out: Path, rows, roll_rows):
-    from fsi.plotting import plot_curves
-
-    for speed in sorted({r["speed_m_s"] for r in rows}):
-        at = [r for r in rows if r["speed_m_s"] == speed]
-        vs = sorted({r["inflation_mL"] for r in at})
-        for key, label, name in (("eta", "CL/CD", "efficiency"),
-                                 ("CM_pitch", "CM pitch (nose-up +)", "pitch")):
-            curves = []
-            for v in vs:
-                pts = sorted((r for r in at if r["inflation_mL"] == v),
-                             key=lambda r: r["alpha_deg"])
-                curves.append({"x": [r["alpha_deg"] for r in pts],
-                               "y": [r[key] for r in pts], "label": f"{v:g} mL"})
-            _overlay(out / f"{name}_U{speed:g}.png", curves, label,
-                     f"soft-wing glider, U = {speed:g} m/s")
-    if roll_rows:
-        plot_curves(out / "roll.png", [r["delta_inflation_mL"] for r in roll_rows],
-                    [{"y": [r["CM_roll"] for r in roll_rows], "ylabel": "CM roll"}],
-                    "differential inflation +V right / -V left [mL]",
-                    title="roll moment at alpha = 0")
-
-
-def _overlay(path, curves, ylabel, title):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4.2))
-    for c in curves:
-        ax.plot(c["x"], c["y"], "o-", label=c["label"])
-    ax.set_xlabel("alpha [deg]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def main(argv=None) -> int:
@@ -150,33 +66,35 @@ def main(argv=None) -> int:
     setup_logging(-1 if args.quiet else 0)
     comm = MPI.COMM_WORLD
     out = Path(args.out)
+    run = SoftGliderRun(preset=args.preset, model=args.model, cfl_max=args.cfl_max)
     try:
-        args.speed = _floats(args.speed, "--speed")
-        args.inflation = _floats(args.inflation, "--inflation")
-        args.aoa = _floats(args.aoa, "--aoa")
-        args.roll = _floats(args.roll, "--roll") if args.roll else []
-        for v in args.inflation:
+        speeds = _floats(args.speed, "--speed")
+        volumes = _floats(args.inflation, "--inflation")
+        aoa = _floats(args.aoa, "--aoa")
+        rolls = _floats(args.roll, "--roll") if args.roll else []
+        for v in volumes:
             check_inflation(v, "--inflation")
             if v < 0:
                 raise ParameterError("--inflation", v, "[0, 120] mL (roll: --roll)")
-        for v in args.roll:
+        for v in rolls:
             check_inflation(v, "--roll")
-        for s in args.speed:
+        for s in speeds:
             GliderCase(speed_m_s=s, preset=args.preset, model=args.model, cfl_max=args.cfl_max)
-        rows = polars(args, out, comm)
-        top = best(rows)
-        roll_rows = roll(args, out, comm) if args.roll else []
+        rows = [r for s in speeds for v in volumes for r in soft_polar(
+            run, s, v, aoa, out / f"U{s:g}" / f"{v:g}mL", out / "sections", comm)]
+        roll_rows = [roll_point(run, speeds[0], v, out / "sections", comm) for v in rolls]
     except ParameterError as exc:
         if comm.rank == 0:
             sys.stderr.write(f"soft_wing_glider: error: {exc}\n")
         return 2
+    top = max_efficiency(rows)
     cols = ["speed_m_s", "inflation_mL", "alpha_deg", "CL", "CD", "CM_pitch", "eta",
             "converged"]
     write_csv(out / "efficiency.csv", cols, [[r[k] for k in cols] for r in rows], comm)
     tcols = ["speed_m_s", "inflation_mL", "eta_max", "alpha_deg", "gain_percent"]
     write_csv(out / "max_efficiency.csv", tcols, [[r[k] for k in tcols] for r in top], comm)
     if roll_rows:
-        rcols = ["delta_inflation_mL", "CM_roll", "CL", "CD", "converged"]
+        rcols = ["delta_inflation_mL", *ROLL_KEYS]
         write_csv(out / "roll.csv", rcols, [[r[k] for k in rcols] for r in roll_rows], comm)
     write_json(out / "soft_wing_glider.json", {"rows": rows, "max_efficiency": top,
                                                "roll": roll_rows}, comm)
@@ -187,8 +105,20 @@ def main(argv=None) -> int:
                   f"{r['alpha_deg']:g} | {r['gain_percent']:+.1f} % |" for r in top]
         (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
-        plots(out, rows, roll_rows)
-    return 0 if all(r["converged"] for r in rows) else 3
+        for s in speeds:
+            at = [r for r in rows if r["speed_m_s"] == s]
+            plot_by_inflation(out / f"efficiency_U{s:g}.png", at, "eta", "CL/CD",
+                              f"soft-wing glider, U = {s:g} m/s")
+            plot_by_inflation(out / f"pitch_U{s:g}.png", at, "CM_pitch",
+                              "CM pitch (nose-up +)", f"soft-wing glider, U = {s:g} m/s")
+        if roll_rows:
+            from fsi.plotting import plot_curves
+
+            plot_curves(out / "roll.png", [r["delta_inflation_mL"] for r in roll_rows],
+                        [{"y": [r["CM_roll"] for r in roll_rows], "ylabel": "CM roll"}],
+                        "differential inflation +V right / -V left [mL]",
+                        title="roll moment at alpha = 0")
+    return 0 if all(r["converged"] for r in rows + roll_rows) else 3
 
 
 if __name__ == "__main__":

@@ -221,6 +221,54 @@ def _glider(args) -> int:
     return 0 if all(r["converged"] for r in rows) else 3
 
 
+def _study(args) -> int:
+    import time
+    from pathlib import Path
+
+    from mpi4py import MPI
+
+    from fsi.config import from_table, read_case, write_case
+    from fsi.logs import show_progress
+    from fsi.study.paper import CASE_TABLES, STAGES, PaperStudy, paper_cases
+    from fsi.study.pipeline import Progress, run_study
+    from fsi.study.report import write_report
+
+    table = {}
+    if args.case:
+        import tomllib
+
+        read_case(args.case, CASE_TABLES)  # refuses unknown tables, keys, types, ranges
+        table = tomllib.loads(Path(args.case).read_text()).get("study", {})
+    if args.preset is not None:
+        table["preset"] = args.preset
+    if args.stages is not None:
+        table["stages"] = [s for s in args.stages.split(",") if s]
+        for s in table["stages"]:
+            if s not in STAGES:
+                raise ParameterError("--stages", s, ",".join(STAGES))
+    study = from_table(PaperStudy, table, "study") if table else PaperStudy()
+    out = Path(args.out)
+    comm = MPI.COMM_WORLD
+    t0 = time.perf_counter()
+    cases = paper_cases(study, out, comm)
+    progress = Progress(list(cases))
+    show_progress(progress)
+    outcomes = run_study(cases, out, force=args.force, retry=args.retry, comm=comm,
+                         progress=progress)
+    launcher = f"mpiexec -n {comm.size} " if comm.size > 1 else ""
+    command = launcher + "fsi " + " ".join(args.argv)
+    if comm.rank == 0:
+        counts = {s: sum(o.status == s for o in outcomes) for s in ("done", "partial", "failed")}
+        write_case(out / "case.toml", {"study": study}, {
+            "cases": len(outcomes), **counts,
+            "wall_time_s": time.perf_counter() - t0})
+        paths = write_report(out, outcomes, study, command, time.perf_counter() - t0)
+        log.info("study: %d cases (%d done, %d partial, %d failed); report: %s",
+                 len(outcomes), counts["done"], counts["partial"], counts["failed"],
+                 ", ".join(str(p) for p in paths))
+    return 0 if all(o.status == "done" for o in outcomes) else 3
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fsi`` argument parser."""
     parser = _Parser(prog="fsi", description=__doc__)
@@ -300,6 +348,23 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.set_defaults(run=_couple)
 
+    p = sub.add_parser("study", help="the paper's whole study (cached, resumable) and its "
+                       "report (report.md, report.html)")
+    p.add_argument("study", choices=["paper"])
+    p.add_argument("--preset", help="tiny (tests) | coarse (default, 2 cores) | default: the "
+                   "values of the [study] keys a case file leaves out")
+    p.add_argument("--stages", help="comma-separated subset of solid,wing,glider,soft,roll "
+                   "(default all)")
+    p.add_argument("--case", help="case file (TOML, table [study]); the resolved study is "
+                   "written to OUT/case.toml")
+    p.add_argument("--force", action="store_true", help="recompute every case")
+    p.add_argument("--retry", action="store_true",
+                   help="recompute the cases that failed or did not fully converge")
+    p.add_argument("--out", required=True, help="results directory (cases/, figures/, "
+                   "report.md, report.html)")
+    _common(p)
+    p.set_defaults(run=_study)
+
     p = sub.add_parser("bench", help="benchmarks: Schaefer-Turek 1996 (flow), Turek-Hron 2006 "
                        "(solid, flow, FSI)")
     p.add_argument("benchmark", choices=list(BENCH_CASES))
@@ -348,6 +413,7 @@ def main(argv: list[str] | None = None) -> int:
 
     argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(argv)
+    args.argv = argv  # for the record of a study
     setup_logging(-1 if args.quiet else (1 if args.verbose else 0))
     try:
         return args.run(args)

@@ -11,12 +11,13 @@ inflation (+V on the right wing, -V on the left) needs one solid solve per |V|.
 
 import json
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
-from fsi.errors import ParameterError
+from fsi.errors import ConvergenceError, ParameterError
 from fsi.geometry.naca import Profile
 from fsi.glider.geometry import GliderGeometry
 
@@ -64,8 +65,8 @@ def deformed_section(volume_mL: float, mesh: str = "coarse", cache: Path | None 
         if pressure > 0:
             report = wing.inflate(pressure)
             if not report.converged:
-                raise ParameterError("inflation_mL", volume_mL, "an inflation the solid "
-                                     "reaches", f"the solid stopped at {report.steps[-1]}")
+                raise ConvergenceError(f"soft wing at {v:g} mL ({pressure:g} Pa): the solid "
+                                       f"stopped at {report.steps[-1]}")
         prof = wing.deformed_profile()
         data = {"inflation_mL": v, "pressure_Pa": pressure, "solid_mesh": mesh,
                 "upper_m": prof["upper"].tolist(), "lower_m": prof["lower"].tolist()}
@@ -80,3 +81,112 @@ def deformed_section(volume_mL: float, mesh: str = "coarse", cache: Path | None 
     return Profile(upper, lower, closed_te=True)
 
 
+
+
+@dataclass
+class SoftGliderRun:
+    """How the soft-wing glider is computed (shared by its polars and roll points).
+
+    Attributes:
+        preset: glider mesh preset (tiny|coarse|default|fine).
+        model: "laminar" or "sst".
+        cfl_max: pseudo-time CFL cap (see GliderCase).
+        max_iterations: pseudo time steps per angle.
+        solid_mesh: solid mesh preset of the deformed sections (coarse|default|fine).
+    """
+
+    preset: str = "coarse"
+    model: str = "laminar"
+    cfl_max: float = 100.0
+    max_iterations: int = 200
+    solid_mesh: str = "coarse"
+
+    def case(self, speed_m_s: float, **kw):
+        """The GliderCase of the scaled-up soft glider at a speed."""
+        from fsi.glider.flow import GliderCase
+
+        return GliderCase(speed_m_s=speed_m_s, scale=SOFT_SCALE, preset=self.preset,
+                          model=self.model, cfl_max=self.cfl_max,
+                          max_iterations=self.max_iterations, **kw)
+
+
+EFFICIENCY_KEYS = ("alpha_deg", "CL", "CD", "CM_pitch", "eta", "converged", "iterations",
+                   "wall_time_s", "num_dofs", "num_cells")
+
+
+def soft_polar(run: SoftGliderRun, speed_m_s: float, volume_mL: float, aoa_deg: list[float],
+               out: Path, sections: Path, comm=MPI.COMM_WORLD, force: bool = False
+               ) -> list[dict]:
+    """The resumable polar of the soft glider at one speed and inflation (both wings alike).
+
+    Returns rows with ``speed_m_s``, ``inflation_mL`` and EFFICIENCY_KEYS.
+    """
+    from fsi.glider.polar import run_glider_polar
+
+    if volume_mL < 0:
+        raise ParameterError("inflation_mL", volume_mL, "[0, 120] mL (roll: differential)")
+    section = deformed_section(volume_mL, run.solid_mesh, cache=sections, comm=comm)
+    result = run_glider_polar(run.case(speed_m_s, aoa_deg=list(aoa_deg)), out, soft_glider(),
+                              sections=(section, section), comm=comm, fields=False,
+                              force=force)
+    return [{"speed_m_s": speed_m_s, "inflation_mL": volume_mL,
+             **{k: r[k] for k in EFFICIENCY_KEYS}} for r in result]
+
+
+def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections: Path,
+               comm=MPI.COMM_WORLD) -> dict:
+    """Roll moment at alpha 0 with +V on the right wing and -V on the left (full model)."""
+    from fsi.glider.flow import GliderFlow
+    from fsi.glider.geometry import GliderModel
+
+    right = deformed_section(volume_mL, run.solid_mesh, cache=sections, comm=comm)
+    left = deformed_section(-volume_mL, run.solid_mesh, cache=sections, comm=comm)
+    glider = soft_glider().scaled(SOFT_SCALE)
+    row = GliderFlow(GliderModel(glider, 0.0, sections=(right, left), half=False),
+                     run.case(speed_m_s, half=False), comm).solve()
+    return {"delta_inflation_mL": volume_mL, **{k: row[k] for k in ROLL_KEYS}}
+
+
+ROLL_KEYS = ("CM_roll", "CL", "CD", "converged", "iterations", "wall_time_s", "num_dofs",
+             "num_cells")
+
+
+def max_efficiency(rows: list[dict]) -> list[dict]:
+    """Best L/D of each speed and inflation (converged points), its angle, gain over 0 mL.
+
+    The gain is the ratio of the maximum efficiencies (as the paper's 6.98 / 6.36).
+    """
+    out = []
+    for speed in sorted({r["speed_m_s"] for r in rows}):
+        at = [r for r in rows if r["speed_m_s"] == speed and r["converged"]]
+        rigid = [r["eta"] for r in at if r["inflation_mL"] == 0]
+        for v in sorted({r["inflation_mL"] for r in at}):
+            top = max((r for r in at if r["inflation_mL"] == v), key=lambda r: r["eta"])
+            gain = 100 * (top["eta"] / max(rigid) - 1) if rigid and max(rigid) > 0 \
+                else float("nan")
+            out.append({"speed_m_s": speed, "inflation_mL": v, "eta_max": top["eta"],
+                        "alpha_deg": top["alpha_deg"], "gain_percent": gain})
+    return out
+
+
+def plot_by_inflation(path, rows: list[dict], key: str, ylabel: str, title: str) -> None:
+    """One curve per inflation of ``key`` against alpha (rank 0)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for v in sorted({r["inflation_mL"] for r in rows}):
+        pts = sorted((r for r in rows if r["inflation_mL"] == v and r["converged"]),
+                     key=lambda r: r["alpha_deg"])
+        ax.plot([r["alpha_deg"] for r in pts], [r[key] for r in pts], "o-", ms=4,
+                label=f"{v:g} mL")
+    ax.set_xlabel("alpha [deg]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

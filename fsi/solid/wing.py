@@ -147,6 +147,8 @@ class SoftWingSolid:
         check_pressure(pressure_Pa)
         start = self.pressure_Pa
         t0 = time.perf_counter()
+        if pressure_Pa == start:  # the current (converged) state is the answer
+            return InflationResult(pressure_Pa, True, pressure_Pa, [], 0.0, "")
         log.info("inflating from %.4g to %.4g kPa", start / 1e3, pressure_Pa / 1e3)
 
         def set_load(s: float) -> None:

@@ -1,0 +1,180 @@
+"""The study pipeline: cached cases, resume after a kill, failures recorded, the report.
+
+The tiny paper study runs every stage on meshes of a few thousand cells (about a minute).
+"""
+
+import io
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mpi4py import MPI
+
+from fsi.cli import main
+from fsi.study.pipeline import Case, Progress, run_study
+
+
+def _toy_cases(calls: list, fail: str = "", scale: float = 1.0) -> list[Case]:
+    """Three cases computing x^2 * scale; the one named ``fail`` raises."""
+
+    def make(name, x):
+        def run(directory: Path, force: bool) -> dict:
+            calls.append(name)
+            if name == fail:
+                raise ArithmeticError(f"{name} diverged")
+            return {"converged": x != 3, "y": scale * x * x}
+
+        return Case(name, "toy", {"x": x, "scale": scale}, run, estimate_s=1.0)
+
+    return [make("a", 1), make("b/c", 2), make("d", 3)]
+
+
+def test_cases_are_cached_by_hash_and_failures_recorded(tmp_path):
+    calls = []
+    out = run_study(_toy_cases(calls, fail="b/c"), tmp_path, comm=MPI.COMM_SELF)
+    assert calls == ["a", "b/c", "d"]  # the study goes on after a failed case
+    assert [o.status for o in out] == ["done", "failed", "partial"]
+    assert out[1].reason == "ArithmeticError: b/c diverged"
+    record = json.loads((tmp_path / "cases" / "b" / "c" / "outcome.json").read_text())
+    assert record["status"] == "failed" and "diverged" in record["reason"]
+    # nothing changed: nothing runs, the records are read back
+    calls.clear()
+    again = run_study(_toy_cases(calls, fail="b/c"), tmp_path, comm=MPI.COMM_SELF)
+    assert calls == [] and all(o.cached for o in again)
+    assert again[0].summary["y"] == 1.0
+    # --retry: the failed and the partial case; --force: all
+    run_study(_toy_cases(calls), tmp_path, retry=True, comm=MPI.COMM_SELF)
+    assert calls == ["b/c", "d"]
+    calls.clear()
+    run_study(_toy_cases(calls), tmp_path, force=True, comm=MPI.COMM_SELF)
+    assert calls == ["a", "b/c", "d"]
+    # a changed input recomputes every case it enters
+    calls.clear()
+    changed = run_study(_toy_cases(calls, scale=2.0), tmp_path, comm=MPI.COMM_SELF)
+    assert calls == ["a", "b/c", "d"] and changed[1].summary["y"] == 8.0
+
+
+def test_progress_line_on_a_terminal_and_plain_lines_elsewhere():
+    from fsi.logs import setup_logging, show_progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    cases = _toy_cases([])
+    for stream, rewritten in ((Tty(), True), (io.StringIO(), False)):
+        setup_logging(0)
+        progress = Progress(cases)
+        show_progress(progress, stream)
+        progress.start(1)
+        logging.getLogger("fsi.fluid").info("pseudo step 25: |R| = 1e-3")
+        logging.getLogger("fsi.study").info("b/c: done")
+        text = stream.getvalue()
+        assert "[case 2/3 b/c |" in text and "left]" in text
+        assert ("\r\x1b[K" in text) == rewritten
+        assert text.count("\n") == (1 if rewritten else 2)  # the solver line is rewritten
+    setup_logging(0)
+
+
+@pytest.mark.parametrize("table,message", [
+    ("wing_speedz_m_s = [0.4]", "study.wing_speedz_m_s"),
+    ('wing_speeds_m_s = "fast"', "study.wing_speeds_m_s"),
+    ("soft_inflations_mL = [0.0, 150.0]", "study.soft_inflations_mL"),
+    ('stages = ["solid", "wind"]', "study.stages"),
+    ('preset = "huge"', "study.preset"),
+])
+def test_bad_study_case_file_exit_2(tmp_path, capsys, table, message):
+    case = tmp_path / "study.toml"
+    case.write_text(f"[study]\n{table}\n")
+    assert main(["study", "paper", "--case", str(case), "--out", str(tmp_path / "o"),
+                 "-q"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def _study(out: Path, *extra: str) -> subprocess.Popen:
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    return subprocess.Popen([sys.executable, "-m", "fsi.cli", "study", "paper", "--preset",
+                             "tiny", "--out", str(out), *extra], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _records(out: Path) -> dict:
+    return {p.parent.relative_to(out / "cases").as_posix(): p.stat().st_mtime_ns
+            for p in (out / "cases").rglob("outcome.json")}
+
+
+def test_tiny_paper_study_killed_half_way_resumes_and_reports(tmp_path):
+    """Kill the tiny study once its glider stage has started; the rerun computes only the
+    cases without a record, and the report's numbers are those of the records."""
+    out = tmp_path / "paper"
+    proc = _study(out)
+    deadline = time.time() + 600
+    while time.time() < deadline and "glider/U0.50" not in _records(out):
+        time.sleep(0.2)
+        assert proc.poll() is None, proc.stdout.read()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = _records(out)
+    assert "solid" in before and "roll/U0.26_030.0mL" not in before
+    proc = _study(out)
+    log, _ = proc.communicate(timeout=900)
+    assert proc.returncode == 0, log
+    after = _records(out)
+    assert all(after[k] == v for k, v in before.items())  # nothing done was redone
+    assert set(after) - set(before) and len(after) == 7
+    for name in before:
+        assert f"{name}: done before" in log
+    # a rerun with nothing changed only reads the records
+    proc = _study(out)
+    log, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and "running" not in log and _records(out) == after
+    # the report: every section, numbers from the records, a self-contained HTML
+    report = (out / "report.md").read_text()
+    for title in ("1. Pressure-inflation", "2. Soft wing polars", "3. Rigid glider",
+                  "4. Soft-wing glider", "5. Roll moment"):
+        assert title in report
+    wing = json.loads((out / "cases/wing/U0.40_a+04.0/outcome.json").read_text())
+    flat, inflated = wing["summary"]["records"]
+    assert f"| 4 | 30 | {inflated['one_way']['CL']:.4f} | {inflated['two_way']['CL']:.4f} |" \
+        in report
+    assert inflated["one_way"]["CL"] > flat["one_way"]["CL"]  # camber lifts
+    gliders = [json.loads((out / f"cases/glider/{u}/outcome.json").read_text())["summary"]
+               for u in ("U0.50", "U0.26")]
+    for a, b in zip(gliders[0]["rows"], gliders[1]["rows"], strict=True):  # same Re
+        assert abs(a["CL"] - b["CL"]) < 1e-3 * abs(b["CL"]) + 1e-6
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(list((out / "figures").glob("*.png")))
+    assert 'src="figures' not in html
+    case = (out / "case.toml").read_text()
+    assert 'preset = "tiny"' in case and "wing_aoa_deg" in case  # resolved, defaults filled
+
+
+@pytest.mark.mpi
+def test_study_records_are_shared_by_the_ranks(tmp_path):
+    """Under MPI: rank 0 writes the records, every rank reads the same; a case that raises on
+    one rank only is failed on all, with that rank's reason, and the study goes on."""
+    comm = MPI.COMM_WORLD
+    out = Path(comm.bcast(str(tmp_path), root=0))
+    calls = []
+
+    def run(directory, force):
+        calls.append(1)
+        if comm.rank == comm.size - 1:
+            raise FloatingPointError("rank-local overflow")
+        return {"converged": True}
+
+    cases = [Case("one", "toy", {"k": 1}, run), Case("two", "toy", {"k": 2},
+                                                      lambda d, f: {"converged": True})]
+    first = run_study(cases, out, comm=comm)
+    assert [o.status for o in first] == ["failed", "done"]
+    assert first[0].reason == "FloatingPointError: rank-local overflow"
+    again = run_study(cases, out, comm=comm)
+    assert all(o.cached for o in again) and len(calls) == 1
+    assert comm.allgather(again[0].reason) == [first[0].reason] * comm.size
