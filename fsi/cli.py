@@ -230,7 +230,7 @@ def _study(args) -> int:
     from fsi.config import from_table, read_case, write_case
     from fsi.logs import show_progress
     from fsi.study.paper import CASE_TABLES, STAGES, PaperStudy, paper_cases
-    from fsi.study.pipeline import Progress, run_study
+    from fsi.study.pipeline import STATUSES, Progress, run_study
     from fsi.study.report import write_report
 
     table = {}
@@ -254,17 +254,17 @@ def _study(args) -> int:
     progress = Progress(list(cases))
     show_progress(progress)
     outcomes = run_study(cases, out, force=args.force, retry=args.retry, comm=comm,
-                         progress=progress)
+                         progress=progress, compute=not args.report_only)
     launcher = f"mpiexec -n {comm.size} " if comm.size > 1 else ""
     command = launcher + "fsi " + " ".join(args.argv)
     if comm.rank == 0:
-        counts = {s: sum(o.status == s for o in outcomes) for s in ("done", "partial", "failed")}
+        counts = {s: sum(o.status == s for o in outcomes) for s in STATUSES}
         write_case(out / "case.toml", {"study": study}, {
-            "cases": len(outcomes), **counts,
+            "cases": len(outcomes), **{s.replace(" ", "_"): n for s, n in counts.items()},
             "wall_time_s": time.perf_counter() - t0})
         paths = write_report(out, outcomes, study, command, time.perf_counter() - t0)
-        log.info("study: %d cases (%d done, %d partial, %d failed); report: %s",
-                 len(outcomes), counts["done"], counts["partial"], counts["failed"],
+        log.info("study: %d cases (%s); report: %s", len(outcomes),
+                 ", ".join(f"{n} {s}" for s, n in counts.items()),
                  ", ".join(str(p) for p in paths))
     return 0 if all(o.status == "done" for o in outcomes) else 3
 
@@ -360,6 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="recompute every case")
     p.add_argument("--retry", action="store_true",
                    help="recompute the cases that failed or did not fully converge")
+    p.add_argument("--report-only", action="store_true",
+                   help="compute nothing: write the report from the cases done so far")
     p.add_argument("--out", required=True, help="results directory (cases/, figures/, "
                    "report.md, report.html)")
     _common(p)

@@ -131,3 +131,15 @@ def test_3d_extruded_with_plane_ends_matches_plane_strain():
         out[dim] = (wing.te_displacement()[1], wing.chamber_area_change())
     assert out[3][0] == pytest.approx(out[2][0], rel=0.02)
     assert out[3][1] == pytest.approx(out[2][1], rel=0.02)
+
+
+def test_inflating_to_the_current_pressure_is_a_converged_no_op():
+    """The paper sweep starts at 0 Pa: nothing to solve, the unloaded state is the answer."""
+    from mpi4py import MPI
+
+    from fsi.solid.wing import SoftWingSolid, WingSolidOptions
+
+    wing = SoftWingSolid(options=WingSolidOptions(mesh="coarse"), comm=MPI.COMM_SELF)
+    result = wing.inflate(0.0)
+    assert result.converged and result.steps == [] and result.reached_pressure_Pa == 0.0
+    assert max(abs(v) for v in wing.te_displacement()) == 0.0

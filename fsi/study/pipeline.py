@@ -37,7 +37,7 @@ from fsi.results import write_json
 
 log = logging.getLogger("fsi.study")
 
-STATUSES = ("done", "partial", "failed")
+STATUSES = ("done", "partial", "failed", "not run")
 
 
 @dataclass
@@ -149,7 +149,8 @@ def _load(path: Path, comm) -> dict | None:
 
 
 def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bool = False,
-              comm=MPI.COMM_WORLD, progress: Progress | None = None) -> list[Outcome]:
+              comm=MPI.COMM_WORLD, progress: Progress | None = None,
+              compute: bool = True) -> list[Outcome]:
     """Run the cases in order (skipping those recorded with the same hash); return outcomes.
 
     Args:
@@ -158,6 +159,7 @@ def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bo
         force: recompute every case (and the points inside it).
         retry: recompute the cases recorded as failed or partial.
         comm: every rank runs every case.
+        compute: False only collects the records there are (the others: "not run").
         progress: the Progress filter the log handlers use (one is made if None).
     """
     out = Path(out)
@@ -179,6 +181,9 @@ def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bo
             progress.skip(case)
             log.info("%s: %s before (%s), skipped", case.name, record["status"],
                      record_path.parent)
+            continue
+        if not compute:
+            outcomes.append(Outcome(case.name, case.stage, "not run", hash=digest))
             continue
         progress.start(progress.cases.index(case))
         log.info("%s: running", case.name)

@@ -108,10 +108,14 @@ def _status_line(outcomes: list[Outcome]) -> str:
 
 
 def _failed(blocks: list, outcomes: list[Outcome]) -> None:
+    """Failed cases with their reason, and the cases not run yet."""
     bad = [o for o in outcomes if o.status == "failed"]
     if bad:
         blocks.append(("table", ["case", "failed because"],
                        [[o.name, o.reason] for o in bad]))
+    missing = [o.name for o in outcomes if o.status == "not run"]
+    if missing:
+        blocks.append(("p", "Not run yet: " + ", ".join(missing) + "."))
 
 
 # -- sections -----------------------------------------------------------------------------------
@@ -125,8 +129,8 @@ def _solid_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
     wing = paper["soft_wing"]
     table = wing["inflation_table"]
     o = next((o for o in outcomes if o.stage == "solid"), None)
-    if o is None:
-        blocks.append(("p", "Not run in this study (stage solid not selected)."))
+    if o is None or o.status == "not run":
+        blocks.append(("p", "Not run (stage not selected, or not reached yet)."))
         return
     if o.status == "failed":
         _failed(blocks, [o])
@@ -208,7 +212,10 @@ def _wing_section(blocks, outcomes, paper, figs: Path) -> None:
                    "The paper's CFD is one-way (profiles from the pressure alone); two-way adds "
                    "the flow load on the silicone."))
     _failed(blocks, wing_out)
-    records = [(o, r) for o in wing_out if o.status != "failed" for r in o.summary["records"]]
+    records = [(o, r) for o in wing_out if o.status in ("done", "partial")
+               for r in o.summary["records"]]
+    if not records:
+        return
     plt = _plt()
     for speed in sorted({float(o.name.split("_")[0][6:]) for o in wing_out}):
         at = [r for o, r in records if o.name.startswith(f"wing/U{speed:.2f}")]
@@ -221,7 +228,7 @@ def _wing_section(blocks, outcomes, paper, figs: Path) -> None:
                          _f(one.get("CL")), _f(two.get("CL")), _f(one.get("CD"), ".5f"),
                          _f(two.get("CD"), ".5f"), _f(_scale(one.get("te_dy_m")), ".2f"),
                          _f(_scale(two.get("te_dy_m")), ".2f"),
-                         r.get("coupling_iterations", "-"),
+                         r.get("coupling_iterations") or "-",
                          "yes" if r.get("converged") else f"no {r.get('error', '')}".strip()])
         blocks.append(("h", 3, f"U = {speed:g} m/s"))
         blocks.append(("table", ["alpha [deg]", "inflation [mL]", "CL one-way", "CL two-way",
@@ -282,14 +289,16 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
         return
     _failed(blocks, gl)
     g = paper["glider"]
-    exp_cd = 0.04  # the paper's "experimental mean CD ~ 0.04" (fsi/data/paper.json)
-    paper_cd = exp_cd + 0.015
+    if not any(o.status in ("done", "partial") for o in gl):
+        return
+    exp_cd = g["validation_numbers"]["experimental_mean_CD"]
+    paper_cd = exp_cd + g["validation_numbers"]["paper_cfd_mean_CD_overestimate"]
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     rows = []
     polars = {}
     for o in gl:
-        if o.status == "failed":
+        if o.status not in ("done", "partial"):
             continue
         speed = float(o.name.split("U")[1])
         ok = [r for r in o.summary["rows"] if r["converged"]]
@@ -334,9 +343,17 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
                          "difference", "< 3 %", _f(100 * d, ".2f", " %"), "-"])
     blocks.append(("table", ["U [m/s]", "quantity", "target / paper", "ours", "difference"],
                    rows))
-    blocks.append(("p", f"Paper: {g['validation_result']}. Our wall treatment and mesh (see "
-                   "README, glider section) set the drag; where our mean CD is further from "
-                   "0.04 than the paper's 0.015, we do not beat the paper's CFD on drag."))
+    means = [o.summary["fit"].get("CD_mean") for o in gl if o.status in ("done", "partial")]
+    means = [m for m in means if m is not None]
+    over = g["validation_numbers"]["paper_cfd_mean_CD_overestimate"]
+    verdict = ""
+    if means:
+        worst = max(abs(m - exp_cd) for m in means)
+        verdict = (f" Our mean CD is off the experiment by up to {worst:.4f}: "
+                   + ("closer than" if worst < over else "not closer than")
+                   + f" the paper's CFD ({over}).")
+    blocks.append(("p", f"Paper: {g['validation_result']}.{verdict} Our wall treatment and "
+                   "mesh (README, glider section) set the drag."))
     blocks.append(("img", "figures/glider_validation.png", "Rigid glider polars"))
     blocks.append(("code", gl[0].summary.get("command", "")))
 
@@ -351,7 +368,7 @@ def _soft_section(blocks, outcomes, paper, figs: Path) -> None:
         blocks.append(("p", "Not run in this study (stage soft not selected)."))
         return
     _failed(blocks, soft)
-    rows = [r for o in soft if o.status != "failed" for r in o.summary["rows"]]
+    rows = [r for o in soft if o.status in ("done", "partial") for r in o.summary["rows"]]
     if not rows:
         return
     speed = rows[0]["speed_m_s"]
@@ -377,10 +394,11 @@ def _soft_section(blocks, outcomes, paper, figs: Path) -> None:
         blocks.append(("p", f"Best inflation here: {best['inflation_mL']:g} mL, L/D "
                        f"{best['eta_max']:.2f} at {best['alpha_deg']:g} deg, "
                        f"{best['gain_percent']:+.1f} % over the rigid wing's maximum; the paper "
-                       f"finds {eff['gain_percent']} % for 15 mL (6.98 at 6 deg against 6.36 at "
-                       "8 deg). A gain of maximum efficiencies is meaningful only where both "
-                       "maxima lie inside the angle range run and the rigid polar converged "
-                       "there."))
+                       f"finds {eff['gain_percent']} % for 15 mL ({eff['soft_15mL_max_eta']} at "
+                       f"{eff['soft_15mL_alpha_deg']} deg against {eff['rigid_max_eta']} at "
+                       f"{eff['rigid_alpha_deg']} deg). A gain of maximum efficiencies is "
+                       "meaningful only where both maxima lie inside the angle range run and "
+                       "the rigid polar converged there."))
     plot_by_inflation(figs / "soft_efficiency.png", rows, "eta", "CL/CD",
                       f"soft-wing glider, U = {speed:g} m/s")
     plot_by_inflation(figs / "soft_pitch.png", rows, "CM_pitch", "CM pitch (nose-up +)",
@@ -408,7 +426,7 @@ def _roll_section(blocks, outcomes, paper, figs: Path) -> None:
         blocks.append(("p", "Not run in this study (stage roll not selected)."))
         return
     _failed(blocks, roll)
-    ok = sorted((o.summary for o in roll if o.status != "failed"),
+    ok = sorted((o.summary for o in roll if o.status in ("done", "partial")),
                 key=lambda r: r["delta_inflation_mL"])
     if not ok:
         return
