@@ -3,8 +3,9 @@
 import argparse
 import logging
 import sys
+from dataclasses import dataclass
 
-from fsi.errors import ConvergenceError, ParameterError
+from fsi.errors import ConvergenceError, ParameterError, check_ranges
 
 log = logging.getLogger("fsi")
 
@@ -44,15 +45,81 @@ BENCH_MESHES = {"coarse": (0.04, 0.008), "default": (0.02, 0.004), "fine": (0.01
 BENCH_CASES = {"schaefer-turek": ("2d-1", "2d-2"), "turek-hron": ("csm1", "cfd1", "fsi1")}
 
 
+@dataclass
+class BenchCase:
+    """The ``[bench]`` table of ``fsi bench --case FILE.toml`` (SI units).
+
+    Attributes:
+        mesh: coarse | default | fine (sizes in ``fsi bench --help``).
+        dt_s: Schaefer-Turek 2D-2 time step [s], in (0, 0.02].
+        t_end_s: 2D-2 end time [s], > 0.
+        accelerator: Turek-Hron FSI1: constant | aitken | iqn-ils | all.
+        omega: FSI1 relaxation factor, in (0, 1].
+        max_iterations: FSI1 coupling iterations, >= 1.
+        rel_tol: FSI1 relative interface residual to reach, in (0, 1).
+    """
+
+    mesh: str = "default"
+    dt_s: float = 0.005
+    t_end_s: float = 8.0
+    accelerator: str = "iqn-ils"
+    omega: float = 0.5
+    max_iterations: int = 50
+    rel_tol: float = 1e-8
+
+    def __post_init__(self):
+        from fsi.coupling.accelerators import ACCELERATORS
+
+        check_ranges("bench", self, {
+            "mesh": (self.mesh in BENCH_MESHES, "|".join(BENCH_MESHES)),
+            "dt_s": (0 < self.dt_s <= 0.02, "(0, 0.02] s"),
+            "t_end_s": (self.t_end_s > 0, "> 0 s"),
+            "accelerator": (self.accelerator in (*ACCELERATORS, "all"),
+                            "|".join((*ACCELERATORS, "all"))),
+            "omega": (0 < self.omega <= 1, "(0, 1]"),
+            "max_iterations": (self.max_iterations >= 1, ">= 1"),
+            "rel_tol": (0 < self.rel_tol < 1, "(0, 1)"),
+        })
+
+
 def _bench(args) -> int:
     from pathlib import Path
 
-    from fsi.errors import ParameterError
+    from mpi4py import MPI
+
+    from fsi.config import read_case, write_case
 
     if args.case not in BENCH_CASES[args.benchmark]:
         raise ParameterError("case", args.case, "|".join(BENCH_CASES[args.benchmark]))
-    if args.benchmark == "turek-hron":
-        return _turek_hron(args)
+    parts = read_case(args.case_file, {"bench": BenchCase}) if args.case_file else {
+        "bench": BenchCase()}
+    bench = parts["bench"]
+    given = {"mesh": ("--mesh", args.mesh), "dt_s": ("--dt", args.dt),
+             "t_end_s": ("--t-end", args.t_end), "accelerator": ("--accelerator",
+                                                                args.accelerator),
+             "omega": ("--omega", args.omega), "max_iterations": ("--max-it", args.max_it),
+             "rel_tol": ("--tol", args.tol)}
+    _override(bench, {k: v for k, (_, v) in given.items()})
+    try:
+        bench.__post_init__()
+    except ParameterError as exc:  # name the option the user typed, if it was one
+        key = exc.name.split(".")[-1]
+        if given.get(key, (None, None))[1] is not None:
+            raise ParameterError(f"{given[key][0]} ({exc.name})", exc.value,
+                                 exc.allowed) from None
+        raise
+    (args.mesh, args.dt, args.t_end, args.accelerator, args.omega, args.max_it,
+     args.tol) = (bench.mesh, bench.dt_s, bench.t_end_s, bench.accelerator, bench.omega,
+                  bench.max_iterations, bench.rel_tol)
+    code = (_turek_hron if args.benchmark == "turek-hron" else _schaefer_turek)(args)
+    if MPI.COMM_WORLD.rank == 0:
+        write_case(Path(args.out) / "case.toml", parts,
+                   {"benchmark": args.benchmark, "case": args.case, "exit_code": code})
+    return code
+
+
+def _schaefer_turek(args) -> int:
+    from pathlib import Path
 
     from fsi.fluid.benchmarks import CylinderMesh, schaefer_turek_2d1, schaefer_turek_2d2
     from fsi.plotting import plot_curves
@@ -69,8 +136,6 @@ def _bench(args) -> int:
                  res["delta_p"], 100 * res["delta_p_rel_error"])
         ok = res["converged"]
     else:
-        if not 0 < args.dt <= 0.02:
-            raise ParameterError("--dt", args.dt, "(0, 0.02] s")
         res = schaefer_turek_2d2(mesh, dt_s=args.dt, t_end_s=args.t_end)
         log.info("Schaefer-Turek 2D-2 (%d dofs, dt %.4g s): St %.4f (range %s), cD_max %.4f, "
                  "cL_max %.4f", res["num_dofs"], args.dt, res["St"], res["St_range"],
@@ -147,6 +212,9 @@ def _couple(args) -> int:
     from fsi.coupling.softwing import CASE_TABLES, coarse_fluid_mesh, default_coupling, run_couple
     from fsi.fluid.polar import parse_aoa
 
+    if args.case and args.case_option:
+        raise ParameterError("--case", args.case_option, "one case file (CASE or --case)")
+    args.case = args.case or args.case_option
     if args.case:
         parts = read_case(args.case, CASE_TABLES)
     else:
@@ -340,6 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("couple", help="two-way coupled soft wing against one-way (pressure only)")
     p.add_argument("case", nargs="?", help="case file (TOML, tables [couple], [mesh], "
                    "[coupling]); default: U 0.40 m/s, alpha 0/4/8 deg, 0..120 mL, coarse meshes")
+    p.add_argument("--case", dest="case_option", help="the case file, as an option (same as "
+                   "the positional CASE)")
     p.add_argument("--aoa", help="angles [deg]: start:stop:step or a,b,c")
     p.add_argument("--inflation", help="inflations [mL] in [0, 120]: a,b,c or start:stop:step")
     p.add_argument("--model", help="sst (default) or laminar")
@@ -373,18 +443,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("case", help="schaefer-turek: 2d-1 (steady Re 20) | 2d-2 (Re 100); "
                    "turek-hron: csm1 (flap under gravity) | cfd1 (rigid, Re 20) | fsi1 "
                    "(steady FSI, Re 20)")
-    p.add_argument("--mesh", choices=list(BENCH_MESHES), default="default",
-                   help="schaefer-turek: cell size far/at the cylinder coarse 40/8, default "
-                   "20/4, fine 10/2 mm; turek-hron: fluid far/at the body/solid coarse "
-                   "40/6/5, default 20/3/2.5, fine 10/1.5/1.25 mm")
-    p.add_argument("--dt", type=float, default=0.005, help="2d-2 time step [s], (0, 0.02]")
-    p.add_argument("--t-end", type=float, default=8.0, help="2d-2 end time [s]")
-    p.add_argument("--accelerator", default="iqn-ils",
-                   help="fsi1: constant|aitken|iqn-ils, or all (the three, one residual plot)")
-    p.add_argument("--omega", type=float, default=0.5, help="fsi1: relaxation factor (0, 1]")
-    p.add_argument("--max-it", type=int, default=50, help="fsi1: coupling iterations, >= 1")
-    p.add_argument("--tol", type=float, default=1e-8,
-                   help="fsi1: relative interface residual |r|/|x~| to reach, (0, 1)")
+    p.add_argument("--mesh", help="coarse | default (default) | fine; schaefer-turek: cell "
+                   "size far/at the cylinder coarse 40/8, default 20/4, fine 10/2 mm; "
+                   "turek-hron: fluid far/at the body/solid coarse 40/6/5, default 20/3/2.5, "
+                   "fine 10/1.5/1.25 mm")
+    p.add_argument("--dt", type=float, help="2d-2 time step [s], (0, 0.02] (default 0.005)")
+    p.add_argument("--t-end", type=float, help="2d-2 end time [s] (default 8)")
+    p.add_argument("--accelerator", help="fsi1: constant|aitken|iqn-ils (default), or all "
+                   "(the three, one residual plot)")
+    p.add_argument("--omega", type=float, help="fsi1: relaxation factor (0, 1] (default 0.5)")
+    p.add_argument("--max-it", type=int, help="fsi1: coupling iterations, >= 1 (default 50)")
+    p.add_argument("--tol", type=float,
+                   help="fsi1: relative interface residual |r|/|x~| to reach, (0, 1) (1e-8)")
+    p.add_argument("--case", dest="case_file", help="case file (TOML, table [bench]); the "
+                   "resolved case is written to OUT/case.toml")
     p.add_argument("--out", required=True, help="results directory")
     _common(p)
     p.set_defaults(run=_bench)

@@ -269,10 +269,24 @@ def test_bench_turek_hron_cli_refuses_bad_input(capsys):
     from fsi.cli import main
 
     assert main(["bench", "turek-hron", "fsi1", "--accelerator", "newton", "--out", "x"]) == 2
-    assert "coupling.accelerator" in capsys.readouterr().err
+    assert "--accelerator (bench.accelerator)" in capsys.readouterr().err
     assert main(["bench", "turek-hron", "fsi1", "--max-it", "0", "--out", "x"]) == 2
-    assert "coupling.max_iterations" in capsys.readouterr().err
+    assert "--max-it (bench.max_iterations)" in capsys.readouterr().err
     assert main(["bench", "turek-hron", "2d-1", "--out", "x"]) == 2
+
+
+def test_bench_case_file_refuses_bad_input_and_is_written_back(tmp_path, capsys):
+    from fsi.cli import main
+
+    case = tmp_path / "bench.toml"
+    case.write_text("[bench]\nomega = 1.5\n")
+    assert main(["bench", "turek-hron", "fsi1", "--case", str(case), "--out", "x"]) == 2
+    assert "bench.omega = 1.5" in capsys.readouterr().err
+    case.write_text("[bench]\nmesh = \"coarse\"\n")
+    assert main(["bench", "turek-hron", "csm1", "--case", str(case), "--out",
+                 str(tmp_path / "o"), "-q"]) == 0
+    written = (tmp_path / "o" / "case.toml").read_text()
+    assert 'mesh = "coarse"' in written and "rel_tol" in written and "exit_code = 0" in written
 
 
 # -- soft wing: input contract ----------------------------------------------------------------
