@@ -8,6 +8,7 @@ where it stopped, a changed case recomputes, and a point that did not converge i
 points of the current case after every angle.
 """
 
+import gc
 import hashlib
 import json
 import logging
@@ -96,6 +97,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         write_json(path, {"hash": digest, "row": row, "history": flow.history,
                           "mesh": flow.mesh_info}, comm)
         del flow
+        gc.collect()  # PETSc objects in reference cycles: free this angle's before the next
         _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
                        comm)
     result = [rows[a] for a in sorted(rows)]

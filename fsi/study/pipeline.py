@@ -21,6 +21,7 @@ Under MPI every rank runs every case (each is a collective solve); rank 0 reads 
 records and broadcasts them.
 """
 
+import gc
 import hashlib
 import json
 import logging
@@ -194,6 +195,7 @@ def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bo
         except Exception as exc:  # a failed case is recorded and the study goes on
             reason = f"{type(exc).__name__}: {exc}"
             log.debug("%s", traceback.format_exc())
+        gc.collect()  # free the case's meshes and solvers before the next one
         reasons = [r for r in comm.allgather(reason) if r]
         seconds = comm.allreduce(time.perf_counter() - t0, op=MPI.MAX)
         if reasons:
