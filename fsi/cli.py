@@ -326,6 +326,7 @@ def _study(args) -> int:
     launcher = f"mpiexec -n {comm.size} " if comm.size > 1 else ""
     command = launcher + "fsi " + " ".join(args.argv)
     if comm.rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
         counts = {s: sum(o.status == s for o in outcomes) for s in STATUSES}
         write_case(out / "case.toml", {"study": study}, {
             "cases": len(outcomes), **{s.replace(" ", "_"): n for s, n in counts.items()},

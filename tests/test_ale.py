@@ -4,6 +4,7 @@ import math
 
 import dolfinx
 import numpy as np
+import pytest
 import ufl
 from mpi4py import MPI
 from scipy.spatial import cKDTree
@@ -78,3 +79,46 @@ def test_moving_mesh_error_vanishes_with_the_time_step_only_with_ale():
     rates = np.log2(np.array(ale[:-1]) / np.array(ale[1:]))
     assert rates.min() > 1.8, (ale, rates)  # second order in dt
     assert min(wrong) > 10 * ale[-1]  # without the mesh velocity it does not
+
+
+def test_diverged_steady_flow_is_retried_from_its_start_with_a_lower_cfl_cap():
+    """FlowInterface: a diverging steady solve restarts from the state it started from with
+    the CFL cap 10x lower; the settings are put back afterwards; a second divergence raises
+    with both reasons."""
+    from dataclasses import dataclass
+
+    from fsi.errors import ConvergenceError
+    from fsi.fluid.interface import RETRY_CFL_FACTOR, FlowInterface
+    from fsi.fluid.ns import FlowSettings
+
+    @dataclass
+    class Flow:
+        settings: FlowSettings
+        state: float = 1.0
+
+        def snapshot(self):
+            return self.state
+
+        def restore(self, snap):
+            self.state = snap
+
+    flow = Flow(FlowSettings(cfl_max=200.0))
+    seen = []
+
+    def steady():  # diverges (spoiling the state) unless the cap is low
+        seen.append((flow.settings.cfl_max, flow.state))
+        if flow.settings.cfl_max > 50:
+            flow.state = float("nan")
+            raise ConvergenceError("flow: residual is not finite at pseudo step 42")
+        flow.state = 2.0
+        return "report"
+
+    iface = object.__new__(FlowInterface)
+    iface.flow, iface._steady = flow, steady
+    assert iface._steady_with_retry() == "report"
+    assert seen == [(200.0, 1.0), (200.0 / RETRY_CFL_FACTOR, 1.0)]  # restarted from 1.0
+    assert flow.settings.cfl_max == 200.0 and flow.state == 2.0
+    flow.settings = FlowSettings(cfl_max=1e4)
+    with pytest.raises(ConvergenceError, match="pseudo step 42; with CFL cap 1000"):
+        iface._steady_with_retry()
+    assert flow.settings.cfl_max == 1e4

@@ -879,17 +879,24 @@ class IncompressibleFlow:
         fem_petsc.assemble_vector(self._b_raw, self.F_reaction)
         self._b_raw.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
 
-    def save_state(self):
-        """Remember the current state (restored by :meth:`restore_state`)."""
-        self._saved = (self.w.x.array.copy(), self.w_n.x.array.copy(),
-                       self.w_nn.x.array.copy(), self.time, self._steps_taken)
-        if self.turbulence is not None:
-            self.turbulence.save_state()
+    def snapshot(self) -> tuple:
+        """A copy of the state (flow, time levels, turbulence) for :meth:`restore`."""
+        return (self.w.x.array.copy(), self.w_n.x.array.copy(), self.w_nn.x.array.copy(),
+                self.time, self._steps_taken,
+                None if self.turbulence is None else self.turbulence.snapshot())
 
-    def restore_state(self):
-        w, wn, wnn, self.time, self._steps_taken = self._saved
+    def restore(self, snap: tuple) -> None:
+        """Return to a :meth:`snapshot`."""
+        w, wn, wnn, self.time, self._steps_taken, turb = snap
         self.w.x.array[:] = w
         self.w_n.x.array[:] = wn
         self.w_nn.x.array[:] = wnn
-        if self.turbulence is not None:
-            self.turbulence.restore_state()
+        if turb is not None:
+            self.turbulence.restore(turb)
+
+    def save_state(self):
+        """Remember the current state (the coupling's checkpoint, :meth:`restore_state`)."""
+        self._saved = self.snapshot()
+
+    def restore_state(self):
+        self.restore(self._saved)

@@ -355,14 +355,21 @@ class RANSSolver:
         u = self.last_update
         return f"|dW|max {u['dW']:.2e} |dk|/|k| {u['dk']:.2e}"
 
-    def save_state(self):
-        self._saved = (self.k.x.array.copy(), self.W.x.array.copy(),
-                       self.u_lag.x.array.copy(), float(self._floor.value))
+    def snapshot(self) -> tuple:
+        """A copy of k, ln(omega), the lagged velocity and the floor."""
+        return (self.k.x.array.copy(), self.W.x.array.copy(), self.u_lag.x.array.copy(),
+                float(self._floor.value))
 
-    def restore_state(self):
-        k, W, u, floor = self._saved
+    def restore(self, snap: tuple) -> None:
+        k, W, u, floor = snap
         self.k.x.array[:], self.W.x.array[:], self.u_lag.x.array[:] = k, W, u
         self._floor.value = floor
+
+    def save_state(self):
+        self._saved = self.snapshot()
+
+    def restore_state(self):
+        self.restore(self._saved)
 
     def eddy_viscosity(self) -> fem.Function:
         """nu_t interpolated into P1 (for output only; the solver uses the exact expression)."""
