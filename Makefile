@@ -52,11 +52,15 @@ bench: venv
 	$(VENV)/bin/mpiexec -n 2 $(PY) bench/run.py --glider coarse default --out results/bench
 
 # The paper's whole study on the coarse preset (cached: a rerun skips what is done), then its
-# report and figures copied to docs/paper/ (the README's gallery).
+# report and figures copied to docs/paper/ (the README's gallery). Exit code 3 (some points
+# did not converge; the report says which) still copies the report and counts as done.
 paper: venv
-	$(MPIEXEC) -n $(NP) $(VENV)/bin/fsi study paper --preset coarse --out results/paper
-	rm -rf docs/paper && mkdir -p docs/paper
-	cp -r results/paper/report.md results/paper/figures docs/paper/
+	@rc=0; $(MPIEXEC) -n $(NP) $(VENV)/bin/fsi study paper --preset coarse --out results/paper \
+	  || rc=$$?; \
+	if [ $$rc -ne 0 ] && [ $$rc -ne 3 ]; then exit $$rc; fi; \
+	rm -rf docs/paper && mkdir -p docs/paper && \
+	cp -r results/paper/report.md results/paper/figures docs/paper/ && \
+	echo "report: results/paper/report.md (html: report.html), copied to docs/paper/"
 
 lint: venv
 	$(VENV)/bin/ruff check fsi tests demos bench

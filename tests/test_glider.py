@@ -182,3 +182,19 @@ def test_soft_glider_demo_bad_input_exit_2(tmp_path, args):
                         *args], capture_output=True, text=True)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "not allowed" in r.stderr, r.stderr
+
+
+def test_warm_start_from_the_turned_neighbour_gives_the_same_flow(tmp_path):
+    """A polar angle started from its neighbour's flow (turned with the body, interpolated
+    onto the new mesh) converges to the coefficients of a start from uniform flow."""
+    rows = {}
+    for warm in (False, True):
+        case = _tiny_case(aoa_deg=[0.0, 2.0, -2.0], warm_start=warm)
+        rows[warm] = run_glider_polar(case, tmp_path / str(warm), comm=MPI.COMM_SELF,
+                                      fields=False)
+    assert [r["start_alpha_deg"] for r in rows[True]] == [0.0, pytest.approx(np.nan,
+                                                                              nan_ok=True), 0.0]
+    for cold, warm in zip(rows[False], rows[True], strict=True):
+        assert cold["converged"] and warm["converged"]
+        for key in ("CL", "CD", "CM_pitch"):
+            assert abs(warm[key] - cold[key]) < 1e-4 * max(abs(cold[key]), 0.01), key

@@ -26,6 +26,7 @@ by symmetry.
 """
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,6 +95,8 @@ class GliderCase:
         cfl_max: cap of the pseudo-time CFL number (from 2, x1.1 per step); lower it (10-20)
             where the default diverges in the transient.
         cl_tol: converged when CL and CD changed by less than this over the last 10 steps.
+        warm_start: a polar starts each angle from the last converged neighbour on the same
+            side of 0 deg (its flow turned with the body), else from uniform flow.
     """
 
     speed_m_s: float = 0.50
@@ -109,6 +112,7 @@ class GliderCase:
     max_iterations: int = 200
     cfl_max: float = 100.0
     cl_tol: float = 1e-4
+    warm_start: bool = True
 
     def __post_init__(self):
         check_ranges("glider_case", self, {
@@ -190,10 +194,53 @@ class GliderFlow:
         self._parts = self._part_nodes()
         self.setup_time_s = time.perf_counter() - t0
         self.history = []
+        self.started_from = None  # alpha [deg] of the flow this one started from
 
     @property
     def num_cells(self) -> int:
         return self.mesh.topology.index_map(3).size_global
+
+    def start_from(self, previous: "GliderFlow") -> None:
+        """Start from a neighbour angle's flow, turned with the body, instead of uniform flow.
+
+        The previous mesh and velocity are rotated about the moment reference point by the
+        change of pitch, R_y(da) (x' = x cos + z sin, z' = -x sin + z cos: nose up), so that
+        the previous body lies on this one, and interpolated onto this mesh (non-matching,
+        parallel); points outside the previous box keep the freestream. ``previous`` is
+        spent: its mesh is left turned. Turbulence (SST) starts as from uniform flow.
+        """
+        from dolfinx import fem
+
+        da = math.radians(self.model.alpha_deg - previous.model.alpha_deg)
+        c, s = math.cos(da), math.sin(da)
+        R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        x0 = previous.model.glider.moment_ref
+        old = previous.flow
+        old.mesh.geometry.x[:] = (old.mesh.geometry.x - x0) @ R.T + x0
+        u_old, p_old = old.velocity(), old.pressure()
+        u_old.x.array[:] = (u_old.x.array.reshape(-1, 3) @ R.T).ravel()
+        found_old = fem.Function(old.V)
+        found_old.x.array[:] = 1.0
+        cmap = self.mesh.topology.index_map(3)
+        cells = np.arange(cmap.size_local + cmap.num_ghosts, dtype=np.int32)
+        u, p, found = fem.Function(self.flow.V), fem.Function(self.flow.Q), \
+            fem.Function(self.flow.V)
+        to_V = fem.create_interpolation_data(self.flow.V, old.V, cells, padding=1e-8)
+        u.interpolate_nonmatching(u_old, cells, to_V)
+        found.interpolate_nonmatching(found_old, cells, to_V)
+        p.interpolate_nonmatching(p_old, cells, fem.create_interpolation_data(
+            self.flow.Q, old.Q, cells, padding=1e-8))
+        outside = found.x.array.reshape(-1, 3)[:, 0] < 0.5
+        uu = u.x.array.reshape(-1, 3)
+        uu[outside] = (self.case.speed_m_s, 0.0, 0.0)
+        self.flow.w.x.array[self.flow._V_to_W] = u.x.array
+        self.flow.w.x.array[self.flow._Q_to_W] = p.x.array  # 0 where not found
+        self.flow.w.x.scatter_forward()
+        self.started_from = previous.model.alpha_deg
+        n_out = self.comm.allreduce(int(np.count_nonzero(outside[:self.flow.V.dofmap.index_map
+                                                                  .size_local])), op=MPI.SUM)
+        log.info("alpha %+.1f deg starts from the flow at %+.1f deg (%d nodes outside its box "
+                 "take the freestream)", self.model.alpha_deg, previous.model.alpha_deg, n_out)
 
     def _part_nodes(self) -> list:
         """(name, coordinates, indices in the mixed state) of the wall nodes of each part.
@@ -278,7 +325,9 @@ class GliderFlow:
         row = {"alpha_deg": self.model.alpha_deg, **co, "converged": converged,
                "iterations": its, "wall_time_s": time.perf_counter() - t0 + self.setup_time_s,
                "num_cells": self.num_cells, "num_dofs": self.flow.num_dofs(),
-               "peak_memory_MB": peak_memory_mb(self.comm)}
+               "peak_memory_MB": peak_memory_mb(self.comm),
+               "start_alpha_deg": float("nan") if self.started_from is None
+               else self.started_from}
         log.info("alpha %+5.1f deg: CL %+.4f CD %.4f CM %+.4f L/D %+.2f (%s, %d it, %.0f s, "
                  "%d cells)", row["alpha_deg"], row["CL"], row["CD"], row["CM_pitch"],
                  row["eta"], "converged" if converged else "NOT converged", its,

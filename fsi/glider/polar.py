@@ -78,6 +78,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     t0 = time.perf_counter()
     angles = sorted(set(float(a) for a in case.aoa_deg), key=lambda a: (abs(a), a))
     rows = {}
+    last = {}  # the last converged flow on each side of 0 deg (the start of the next angle)
     for i, alpha in enumerate(angles, 1):
         path = _point_path(out, alpha)
         point = None if force else comm.bcast(
@@ -90,14 +91,21 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         log.info("angle %d of %d: alpha %+.1f deg", i, len(angles), alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
+        side = alpha >= 0
+        if case.warm_start and side in last:
+            flow.start_from(last.pop(side))
         row = flow.solve()
         rows[alpha] = row
         if fields and alpha == max(angles, key=abs):
             flow.write_fields(out / "fields" / f"alpha_{alpha:+.1f}.bp")
         write_json(path, {"hash": digest, "row": row, "history": flow.history,
                           "mesh": flow.mesh_info}, comm)
+        if case.warm_start and row["converged"]:
+            last[side] = flow
+            if alpha == 0:
+                last[False] = flow
         del flow
-        gc.collect()  # PETSc objects in reference cycles: free this angle's before the next
+        gc.collect()  # PETSc objects in reference cycles: free what no side keeps
         _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
                        comm)
     result = [rows[a] for a in sorted(rows)]
