@@ -88,8 +88,8 @@ def test_diverged_steady_flow_is_retried_from_its_start_with_a_lower_cfl_cap():
     from dataclasses import dataclass
 
     from fsi.errors import ConvergenceError
-    from fsi.fluid.interface import RETRY_CFL_FACTOR, FlowInterface
-    from fsi.fluid.ns import FlowSettings
+    from fsi.fluid.interface import FlowInterface
+    from fsi.fluid.ns import RETRY_CFL_FACTOR, FlowSettings
 
     @dataclass
     class Flow:

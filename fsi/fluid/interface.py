@@ -8,21 +8,12 @@ discrete momentum equation at the wall velocity nodes, times the density, in N (
 2D). Their sum is the force of :meth:`IncompressibleFlow.forces`.
 """
 
-import logging
 from collections.abc import Callable
-from dataclasses import replace
 
 import numpy as np
 
 from fsi.errors import ConvergenceError
-from fsi.fluid.ns import IncompressibleFlow, StepReport
-
-log = logging.getLogger("fsi.fluid")
-
-RETRY_CFL_FACTOR = 10.0
-"""A diverged steady solve is retried once with the CFL cap divided by this."""
-RETRY_ITERATION_FACTOR = 2
-"""... and this many times its pseudo-step budget (smaller steps take more of them)."""
+from fsi.fluid.ns import IncompressibleFlow, StepReport, steady_with_retry
 
 
 class FlowInterface:
@@ -75,32 +66,7 @@ class FlowInterface:
         return self.flow.nodal_forces(self.tags, self.rho)
 
     def _steady_with_retry(self) -> StepReport:
-        """The steady solve, and once more from the same start with a lower CFL cap.
-
-        The retry (after a divergence) caps the pseudo-time CFL RETRY_CFL_FACTOR times lower.
-
-        A large change of shape between two coupling iterations (the next inflation) makes
-        the warm start far from the new solution; the CFL ramp reaches its cap before the
-        transient has passed, and a smaller cap keeps the pseudo-time path stable.
-        """
-        start = self.flow.snapshot()
-        try:
-            return self._steady()
-        except ConvergenceError as first:
-            settings = self.flow.settings
-            gentle = replace(settings, cfl_max=settings.cfl_max / RETRY_CFL_FACTOR,
-                             steady_max_it=RETRY_ITERATION_FACTOR * settings.steady_max_it)
-            log.warning("%s; retrying with the pseudo-time CFL capped at %g", first,
-                        gentle.cfl_max)
-            self.flow.restore(start)
-            self.flow.settings = gentle
-            try:
-                return self._steady()
-            except ConvergenceError as second:
-                raise ConvergenceError(f"{first}; with CFL cap {gentle.cfl_max:g}: "
-                                       f"{second}") from None
-            finally:
-                self.flow.settings = settings
+        return steady_with_retry(self.flow, self._steady)
 
     def save_state(self) -> None:
         self.flow.save_state()

@@ -47,7 +47,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import basix.ufl
 import dolfinx
@@ -900,3 +900,37 @@ class IncompressibleFlow:
 
     def restore_state(self):
         self.restore(self._saved)
+
+
+RETRY_CFL_FACTOR = 10.0
+"""A diverged steady solve is retried once with the CFL cap divided by this."""
+
+
+def steady_with_retry(flow: IncompressibleFlow, solve: Callable[[], StepReport]) -> StepReport:
+    """A steady solve of ``flow``, retried once with a lower CFL cap if it diverges.
+
+    The retry starts from the state ``solve()`` started from, with the pseudo-time CFL cap
+    RETRY_CFL_FACTOR times lower. A start far from the solution (the next inflation of a
+    coupled wing, the next angle of a glider polar) lets the CFL ramp reach its cap before the
+    transient has passed; a lower cap keeps the pseudo-time path stable. The budget of pseudo
+    steps stays the same (the retry is for divergence, not for slow drift: with twice the
+    budget a drifting 0.25 m/s soft wing at 60 mL spent 500 s without converging). Raises
+    ConvergenceError with both reasons if the retry diverges too.
+    """
+    start = flow.snapshot()
+    try:
+        return solve()
+    except ConvergenceError as first:
+        settings = flow.settings
+        gentle = replace(settings, cfl_max=settings.cfl_max / RETRY_CFL_FACTOR)
+        log.warning("%s; retrying with the pseudo-time CFL capped at %g", first,
+                    gentle.cfl_max)
+        flow.restore(start)
+        flow.settings = gentle
+        try:
+            return solve()
+        except ConvergenceError as second:
+            raise ConvergenceError(f"{first}; with CFL cap {gentle.cfl_max:g}: "
+                                   f"{second}") from None
+        finally:
+            flow.settings = settings

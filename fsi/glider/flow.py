@@ -44,6 +44,7 @@ from fsi.fluid.ns import (
     Outlet,
     Slip,
     Wall,
+    steady_with_retry,
 )
 from fsi.geometry.meshing import mesh_from_gmsh
 from fsi.glider.geometry import (
@@ -310,7 +311,8 @@ class GliderFlow:
         """Converge the steady flow; a diverging solve gives NaN coefficients, not an error."""
         t0 = time.perf_counter()
         try:
-            report = self.flow.solve_steady(monitor=self._monitor, monitor_tol=self.case.cl_tol)
+            report = steady_with_retry(self.flow, lambda: self.flow.solve_steady(
+                monitor=self._monitor, monitor_tol=self.case.cl_tol))
             converged, its = report.converged, report.iterations
             self.history = report.history
         except ConvergenceError as exc:
