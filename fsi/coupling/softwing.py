@@ -57,8 +57,20 @@ def inflation_pressure_Pa(volume_mL: float) -> float:
     for v, p in zip(table["inflation_mL"], table["pressure_kPa"], strict=True):
         if math.isclose(v, volume_mL):
             return 1e3 * p
+    return max(paper_fit_pressure_Pa(volume_mL), 0.0)
+
+
+def paper_fit_pressure_Pa(volume_mL: float) -> float:
+    """The paper's quadratic fit P(I) [Pa] at an inflation [mL] (unclipped: -1.5 kPa at 0).
+
+    P = c2 I^2 + c1 I + c0 with I in 10 mL and P in 10 kPa; the coefficients are the paper's
+    (``fsi/data/paper.json``).
+    """
+    from fsi.solid.study import paper_data
+
+    c2, c1, c0 = paper_data()["soft_wing"]["pressure_fit"]["coefficients_I2_I1_I0"]
     i = volume_mL / 10.0
-    return max(1e4 * (-0.025 * i**2 + 0.7273 * i - 0.1543), 0.0)
+    return 1e4 * (c2 * i**2 + c1 * i + c0)
 
 
 @dataclass

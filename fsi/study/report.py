@@ -122,7 +122,7 @@ def _failed(blocks: list, outcomes: list[Outcome]) -> None:
 
 
 def _solid_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
-    from fsi.coupling.softwing import inflation_pressure_Pa
+    from fsi.coupling.softwing import inflation_pressure_Pa, paper_fit_pressure_Pa
 
     blocks.append(("h", 2, "1. Pressure-inflation calibration and deformed profiles "
                    "(paper Fig. 2, Table II, Fig. 3)"))
@@ -143,8 +143,7 @@ def _solid_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
     rows = []
     for v in volumes:
         p_ours = inflation_pressure_Pa(v)
-        i = v / 10.0
-        fit = 1e4 * (-0.025 * i**2 + 0.7273 * i - 0.1543)
+        fit = paper_fit_pressure_Pa(v)
         k = table["inflation_mL"].index(v) if v in table["inflation_mL"] else None
         r = record_at(p_ours)
         rows.append([f"{v:g}", _f(table["pressure_kPa"][k], ".2f") if k is not None else
@@ -169,8 +168,10 @@ def _solid_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     iv = np.linspace(0, 120, 121)
-    axes[0].plot(iv, [inflation_pressure_Pa(v) / 1e3 for v in iv], "-", label="pressure used")
-    axes[0].plot(table["inflation_mL"], table["pressure_kPa"], "ks", label="paper Table II")
+    axes[0].plot(iv, [paper_fit_pressure_Pa(v) / 1e3 for v in iv], "-",
+                 label=wing["pressure_fit"]["formula"] + " (paper)")
+    axes[0].plot(table["inflation_mL"], table["pressure_kPa"], "ks",
+                 label="paper Table II (used at its inflations)")
     axes[0].plot([15], [inflation_pressure_Pa(15) / 1e3], "o", color="C1",
                  label="15 mL from the fit")
     axes[0].set_xlabel("inflation [mL]")
