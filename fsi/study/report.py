@@ -264,6 +264,7 @@ def _wing_section(blocks, outcomes, paper, figs: Path) -> None:
                         color=f"C{k}", alpha=0.7)
     for k, v in enumerate(volumes):
         ax.plot([], [], color=f"C{k}", label=f"{v:g} mL")
+    ax.xaxis.get_major_locator().set_params(integer=True)
     ax.set_xlabel("coupling iteration")
     ax.set_ylabel("|r| / |x~|")
     ax.grid(alpha=0.3, which="both")
