@@ -82,14 +82,13 @@ def test_moving_mesh_error_vanishes_with_the_time_step_only_with_ale():
 
 
 def test_diverged_steady_flow_is_retried_from_its_start_with_a_lower_cfl_cap():
-    """FlowInterface: a diverging steady solve restarts from the state it started from with
-    the CFL cap 10x lower; the settings are put back afterwards; a second divergence raises
-    with both reasons."""
+    """steady_with_retry: a diverging steady solve restarts from the state it started from
+    with the CFL cap 10x lower; the settings are put back afterwards; a second divergence
+    raises with both reasons."""
     from dataclasses import dataclass
 
     from fsi.errors import ConvergenceError
-    from fsi.fluid.interface import FlowInterface
-    from fsi.fluid.ns import RETRY_CFL_FACTOR, FlowSettings
+    from fsi.fluid.ns import RETRY_CFL_FACTOR, FlowSettings, steady_with_retry
 
     @dataclass
     class Flow:
@@ -113,12 +112,10 @@ def test_diverged_steady_flow_is_retried_from_its_start_with_a_lower_cfl_cap():
         flow.state = 2.0
         return "report"
 
-    iface = object.__new__(FlowInterface)
-    iface.flow, iface._steady = flow, steady
-    assert iface._steady_with_retry() == "report"
+    assert steady_with_retry(flow, steady) == "report"
     assert seen == [(200.0, 1.0), (200.0 / RETRY_CFL_FACTOR, 1.0)]  # restarted from 1.0
     assert flow.settings.cfl_max == 200.0 and flow.state == 2.0
     flow.settings = FlowSettings(cfl_max=1e4)
     with pytest.raises(ConvergenceError, match="pseudo step 42; with CFL cap 1000"):
-        iface._steady_with_retry()
+        steady_with_retry(flow, steady)
     assert flow.settings.cfl_max == 1e4

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 
 from fsi.errors import ConvergenceError
-from fsi.fluid.ns import IncompressibleFlow, StepReport, steady_with_retry
+from fsi.fluid.ns import IncompressibleFlow, StepReport
 
 
 class FlowInterface:
@@ -52,7 +52,7 @@ class FlowInterface:
         if dt is None:
             self.flow.mesh_velocity.x.array[:] = 0.0
             self.flow.update_boundary_values()
-            report = self._steady_with_retry()
+            report = self._steady()
             if not report.converged:
                 raise ConvergenceError(
                     f"flow: steady solve not converged after {report.iterations} iterations "
@@ -64,9 +64,6 @@ class FlowInterface:
             report = self.flow.advance(dt)
         self.last_report = report
         return self.flow.nodal_forces(self.tags, self.rho)
-
-    def _steady_with_retry(self) -> StepReport:
-        return steady_with_retry(self.flow, self._steady)
 
     def save_state(self) -> None:
         self.flow.save_state()

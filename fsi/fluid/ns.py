@@ -910,12 +910,15 @@ def steady_with_retry(flow: IncompressibleFlow, solve: Callable[[], StepReport])
     """A steady solve of ``flow``, retried once with a lower CFL cap if it diverges.
 
     The retry starts from the state ``solve()`` started from, with the pseudo-time CFL cap
-    RETRY_CFL_FACTOR times lower. A start far from the solution (the next inflation of a
-    coupled wing, the next angle of a glider polar) lets the CFL ramp reach its cap before the
-    transient has passed; a lower cap keeps the pseudo-time path stable. The budget of pseudo
-    steps stays the same (the retry is for divergence, not for slow drift: with twice the
-    budget a drifting 0.25 m/s soft wing at 60 mL spent 500 s without converging). Raises
-    ConvergenceError with both reasons if the retry diverges too.
+    RETRY_CFL_FACTOR times lower and the same budget of pseudo steps. Meant for a start far
+    from the solution (the next inflation of a coupled wing, the next angle of a glider
+    polar), where the CFL ramp may reach its cap before the transient has passed. Measured,
+    it has not yet turned a failure into a converged point: the 0.25 m/s soft wing at 60 mL
+    (diverged at CFL 200) drifted without converging at CFL 20 for 600 steps (500 s), and the
+    coarse glider at 8 deg (diverged at CFL 45 from the 6 deg flow) oscillated at CFL 10 (C_L
+    0.33-0.37 over 125 steps, residual stalled at 5e-6). So it is opt-in
+    (``GliderCase.retry_diverged``). Raises ConvergenceError with both reasons if the retry
+    fails too.
     """
     start = flow.snapshot()
     try:

@@ -98,6 +98,8 @@ class GliderCase:
         cl_tol: converged when CL and CD changed by less than this over the last 10 steps.
         warm_start: a polar starts each angle from the last converged neighbour on the same
             side of 0 deg (its flow turned with the body), else from uniform flow.
+        retry_diverged: retry a diverged angle once from its start with the CFL cap 10 times
+            lower (``steady_with_retry``; costs a second budget of pseudo steps).
     """
 
     speed_m_s: float = 0.50
@@ -114,6 +116,7 @@ class GliderCase:
     cfl_max: float = 100.0
     cl_tol: float = 1e-4
     warm_start: bool = True
+    retry_diverged: bool = False
 
     def __post_init__(self):
         check_ranges("glider_case", self, {
@@ -311,8 +314,12 @@ class GliderFlow:
         """Converge the steady flow; a diverging solve gives NaN coefficients, not an error."""
         t0 = time.perf_counter()
         try:
-            report = steady_with_retry(self.flow, lambda: self.flow.solve_steady(
-                monitor=self._monitor, monitor_tol=self.case.cl_tol))
+            def steady():
+                return self.flow.solve_steady(monitor=self._monitor,
+                                              monitor_tol=self.case.cl_tol)
+
+            report = steady_with_retry(self.flow, steady) if self.case.retry_diverged \
+                else steady()
             converged, its = report.converged, report.iterations
             self.history = report.history
         except ConvergenceError as exc:
