@@ -480,10 +480,23 @@ def write_report(out: str | Path, outcomes: list[Outcome], study, command: str,
     blocks.append(("table", ["case", "status", "wall time", "DOFs", "cells", "note"],
                    [[o.name, o.status + (" (cached)" if o.cached else ""), _hms(o.wall_time_s),
                      _size(o.summary, "num_dofs"), _size(o.summary, "num_cells"),
-                     o.reason] for o in outcomes]))
+                     o.reason or _unconverged(o.summary)] for o in outcomes]))
     (out / "report.md").write_text(_md(blocks))
     (out / "report.html").write_text(_html(blocks, out, "fsi paper study"))
     return [out / "report.md", out / "report.html"]
+
+
+def _unconverged(summary: dict) -> str:
+    """The points of a partial case that did not converge, with the first error."""
+    rows = summary.get("rows") or summary.get("records") or []
+    bad = [r for r in rows if isinstance(r, dict) and not r.get("converged", True)]
+    if not bad:
+        return ""
+    # a wing case's records run over inflations at one angle; polar rows over angles
+    names = [f"{r['inflation_mL']:g} mL" if summary.get("records") else
+             f"{r['alpha_deg']:g} deg" for r in bad]
+    error = next((r["error"] for r in bad if r.get("error")), "")
+    return "not converged: " + ", ".join(names) + (f" ({error})" if error else "")
 
 
 def _size(summary: dict, key: str) -> str:
