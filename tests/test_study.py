@@ -178,3 +178,23 @@ def test_study_records_are_shared_by_the_ranks(tmp_path):
     again = run_study(cases, out, comm=comm)
     assert all(o.cached for o in again) and len(calls) == 1
     assert comm.allgather(again[0].reason) == [first[0].reason] * comm.size
+
+
+def test_report_names_failed_cases_with_their_reason_and_the_cases_not_run(tmp_path):
+    """A failed case is reported as failed with its reason; the study's other sections stay;
+    cases without a record are listed as not run."""
+    from fsi.study.paper import PaperStudy
+    from fsi.study.pipeline import Outcome
+    from fsi.study.report import write_report
+
+    outcomes = [Outcome("wing/U0.40_a+04.0", "wing", "failed",
+                        reason="ConvergenceError: flow: residual is not finite at pseudo step 7"),
+                Outcome("glider/U0.50", "glider", "not run")]
+    md, html = write_report(tmp_path, outcomes, PaperStudy(preset="tiny"), "fsi study paper",
+                            1.0)
+    text = md.read_text()
+    assert "| wing/U0.40_a+04.0 | ConvergenceError: flow: residual is not finite at pseudo " \
+           "step 7 |" in text
+    assert "Not run yet: glider/U0.50." in text
+    assert "| glider/U0.50 | not run |" in text
+    assert "1 failed, 1 not run" in text and "residual is not finite" in html.read_text()
