@@ -54,8 +54,10 @@ bench: venv
 # The paper's whole study on the coarse preset (cached: a rerun skips what is done), then its
 # report and figures copied to docs/paper/ (the README's gallery). Exit code 3 (some points
 # did not converge; the report says which) still copies the report and counts as done.
+# `make paper PAPER_PRESET=tiny` runs the whole chain in about two minutes.
+PAPER_PRESET ?= coarse
 paper: venv
-	@rc=0; $(MPIEXEC) -n $(NP) $(VENV)/bin/fsi study paper --preset coarse --out results/paper \
+	@rc=0; $(MPIEXEC) -n $(NP) $(VENV)/bin/fsi study paper --preset $(PAPER_PRESET) --out results/paper \
 	  || rc=$$?; \
 	if [ $$rc -ne 0 ] && [ $$rc -ne 3 ]; then exit $$rc; fi; \
 	rm -rf docs/paper && mkdir -p docs/paper && \
