@@ -198,3 +198,31 @@ def test_warm_start_from_the_turned_neighbour_gives_the_same_flow(tmp_path):
         assert cold["converged"] and warm["converged"]
         for key in ("CL", "CD", "CM_pitch"):
             assert abs(warm[key] - cold[key]) < 1e-4 * max(abs(cold[key]), 0.01), key
+
+
+def test_start_from_leaves_the_neighbour_as_it_was():
+    """The 0 deg flow starts both +2 and -2 deg: start_from turns its mesh only while it
+    interpolates, and the turned flow matches the neighbour's freestream far away."""
+    case = _tiny_case()
+    flows = {a: GliderFlow(GliderModel(GliderGeometry(), a), case, MPI.COMM_SELF)
+             for a in (0.0, 2.0)}
+    x = flows[0.0].mesh.geometry.x.copy()
+    w = flows[0.0].flow.w.x.array.copy()
+    flows[2.0].start_from(flows[0.0])
+    assert np.array_equal(flows[0.0].mesh.geometry.x, x)
+    assert np.array_equal(flows[0.0].flow.w.x.array, w)
+    u = flows[2.0].flow.velocity().x.array.reshape(-1, 3)
+    # a uniform old field (the neighbour's start) turned by 2 deg: (U cos, 0, -U sin)
+    c, s = np.cos(np.radians(2.0)), np.sin(np.radians(2.0))
+    inside = np.abs(u[:, 2]) > 0
+    assert np.allclose(u[inside], [case.speed_m_s * c, 0.0, -case.speed_m_s * s], atol=1e-9)
+
+
+def test_the_start_is_the_freestream_along_x():
+    """The initial state is u = (U, 0, 0), p = 0 (the maps of the mixed space are flat: an
+    unflattened (1, n) map once set every velocity component to U)."""
+    case = _tiny_case()
+    flow = GliderFlow(GliderModel(GliderGeometry(), 0.0), case, MPI.COMM_SELF)
+    u = flow.flow.velocity().x.array.reshape(-1, 3)
+    assert np.allclose(u, [case.speed_m_s, 0.0, 0.0])
+    assert not np.any(flow.flow.pressure().x.array)

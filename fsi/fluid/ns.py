@@ -282,8 +282,12 @@ class IncompressibleFlow:
         P2 = basix.ufl.element("Lagrange", cell, s.degree, shape=(gdim,))
         P1 = basix.ufl.element("Lagrange", cell, s.pressure_degree)
         self.W = fem.functionspace(mesh, basix.ufl.mixed_element([P2, P1]))
-        self.V, self._V_to_W = self.W.sub(0).collapse()
-        self.Q, self._Q_to_W = self.W.sub(1).collapse()
+        # collapse() gives the maps as (1, n) arrays: flattened, so that _V_to_W[c::gdim]
+        # selects velocity component c (unflattened, [0::gdim] selected every component)
+        self.V, to_W = self.W.sub(0).collapse()
+        self._V_to_W = np.asarray(to_W).ravel()
+        self.Q, to_W = self.W.sub(1).collapse()
+        self._Q_to_W = np.asarray(to_W).ravel()
         self.w = fem.Function(self.W, name="state")
         self.w_n = fem.Function(self.W)
         self.w_nn = fem.Function(self.W)
@@ -817,7 +821,7 @@ class IncompressibleFlow:
             bs = self.gdim
             nodes = fem.locate_dofs_topological(self.V, fdim, self._facets(key[1]))
             nodes = nodes[nodes < self.V.dofmap.index_map.size_local]
-            in_W = np.asarray(self._V_to_W).ravel()[(nodes[:, None] * bs + np.arange(bs)).ravel()]
+            in_W = self._V_to_W[(nodes[:, None] * bs + np.arange(bs)).ravel()]
             self._force_cache[key] = (nodes, in_W.reshape(-1, bs))
         return self._force_cache[key]
 

@@ -43,8 +43,9 @@ class PolarCase:
         closed_te: sharp trailing edge (NACA: a4 = 0.1036).
         max_iterations: pseudo time steps per angle.
         cl_tol: convergence when CL changed less than this over the last 10 iterations.
-        cd_tol: and, if > 0, CD less than this (at 0 deg CL is converged by symmetry from the
-            start while CD may still drift).
+        cd_tol: and, if > 0, CD less than this. Default 1e-5: at 0 deg CL is converged by
+            symmetry from a symmetric start while CD still drifts (NACA 0012, Re 1000: CD(0)
+            0.133 "converged" after 10 steps against 0.125 at 4 deg).
         vortex_farfield: add the point vortex of the current lift to the farfield values.
         wall_law: no-slip imposed "strong" (Dirichlet, for y+ ~ 1 meshes), "nitsche" (weak)
             or "spalding" (weak, Spalding's law of the wall: a wall function).
@@ -60,7 +61,7 @@ class PolarCase:
     closed_te: bool = True
     max_iterations: int = 300
     cl_tol: float = 1e-4
-    cd_tol: float = 0.0
+    cd_tol: float = 1e-5
     vortex_farfield: bool = True
     wall_law: str = "strong"
 

@@ -210,8 +210,9 @@ class GliderFlow:
         The previous mesh and velocity are rotated about the moment reference point by the
         change of pitch, R_y(da) (x' = x cos + z sin, z' = -x sin + z cos: nose up), so that
         the previous body lies on this one, and interpolated onto this mesh (non-matching,
-        parallel); points outside the previous box keep the freestream. ``previous`` is
-        spent: its mesh is left turned. Turbulence (SST) starts as from uniform flow.
+        parallel); points outside the previous box keep the freestream. ``previous`` is left
+        as it was (a 0 deg flow starts both the +2 and the -2 deg angles). Turbulence (SST)
+        starts as from uniform flow.
         """
         from dolfinx import fem
 
@@ -220,7 +221,8 @@ class GliderFlow:
         R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
         x0 = previous.model.glider.moment_ref
         old = previous.flow
-        old.mesh.geometry.x[:] = (old.mesh.geometry.x - x0) @ R.T + x0
+        x_old = old.mesh.geometry.x.copy()  # turned for the interpolation, then put back
+        old.mesh.geometry.x[:] = (x_old - x0) @ R.T + x0
         u_old, p_old = old.velocity(), old.pressure()
         u_old.x.array[:] = (u_old.x.array.reshape(-1, 3) @ R.T).ravel()
         found_old = fem.Function(old.V)
@@ -234,6 +236,7 @@ class GliderFlow:
         found.interpolate_nonmatching(found_old, cells, to_V)
         p.interpolate_nonmatching(p_old, cells, fem.create_interpolation_data(
             self.flow.Q, old.Q, cells, padding=1e-8))
+        old.mesh.geometry.x[:] = x_old
         outside = found.x.array.reshape(-1, 3)[:, 0] < 0.5
         uu = u.x.array.reshape(-1, 3)
         uu[outside] = (self.case.speed_m_s, 0.0, 0.0)
