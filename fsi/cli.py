@@ -314,7 +314,7 @@ def _study(args) -> int:
         for s in table["stages"]:
             if s not in STAGES:
                 raise ParameterError("--stages", s, ",".join(STAGES))
-    study = from_table(PaperStudy, table, "study") if table else PaperStudy()
+    study = from_table(PaperStudy, table, "study")
     out = Path(args.out)
     comm = MPI.COMM_WORLD
     t0 = time.perf_counter()

@@ -96,8 +96,9 @@ class GliderCase:
         cfl_max: cap of the pseudo-time CFL number (from 2, x1.1 per step); lower it (10-20)
             where the default diverges in the transient.
         cl_tol: converged when CL and CD changed by less than this over the last 10 steps.
-        warm_start: a polar starts each angle from the last converged neighbour on the same
-            side of 0 deg (its flow turned with the body), else from uniform flow.
+        warm_start: a polar starts each angle from the angle before it on the same side of
+            0 deg (its flow turned with the body) if that one converged, else from uniform
+            flow.
         retry_diverged: retry a diverged angle once from its start with the CFL cap 10 times
             lower (``steady_with_retry``; costs a second budget of pseudo steps).
     """

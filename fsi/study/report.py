@@ -107,6 +107,20 @@ def _status_line(outcomes: list[Outcome]) -> str:
     return ", ".join(f"{n} {s}" for s, n in counts.items() if n)
 
 
+FINISHED = ("done", "partial")
+"""Statuses of a case that has results to show."""
+
+
+def _stage(blocks: list, outcomes: list[Outcome], stage: str, title: str) -> list[Outcome]:
+    """A section's heading, its failed and missing cases; returns its finished cases."""
+    blocks.append(("h", 2, title))
+    cases = [o for o in outcomes if o.stage == stage]
+    if not cases:
+        blocks.append(("p", f"Not run in this study (stage {stage} not selected)."))
+    _failed(blocks, cases)
+    return [o for o in cases if o.status in FINISHED]
+
+
 def _failed(blocks: list, outcomes: list[Outcome]) -> None:
     """Failed cases with their reason, and the cases not run yet."""
     bad = [o for o in outcomes if o.status == "failed"]
@@ -124,17 +138,13 @@ def _failed(blocks: list, outcomes: list[Outcome]) -> None:
 def _solid_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
     from fsi.coupling.softwing import inflation_pressure_Pa, paper_fit_pressure_Pa
 
-    blocks.append(("h", 2, "1. Pressure-inflation calibration and deformed profiles "
-                   "(paper Fig. 2, Table II, Fig. 3)"))
+    done = _stage(blocks, outcomes, "solid", "1. Pressure-inflation calibration and deformed "
+                  "profiles (paper Fig. 2, Table II, Fig. 3)")
+    if not done:
+        return
+    o = done[0]
     wing = paper["soft_wing"]
     table = wing["inflation_table"]
-    o = next((o for o in outcomes if o.stage == "solid"), None)
-    if o is None or o.status == "not run":
-        blocks.append(("p", "Not run (stage not selected, or not reached yet)."))
-        return
-    if o.status == "failed":
-        _failed(blocks, [o])
-        return
     def record_at(p_Pa):  # the sweep's 15 mL point is the paper's rounded 8.80 kPa
         near = [r for r in o.summary["records"] if abs(r["pressure_Pa"] - p_Pa) < 100.0]
         return near[0] if near else None
@@ -199,10 +209,9 @@ def _solid_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
 
 
 def _wing_section(blocks, outcomes, paper, figs: Path) -> None:
-    blocks.append(("h", 2, "2. Soft wing polars, one-way and two-way coupled (paper Fig. 4-5)"))
-    wing_out = [o for o in outcomes if o.stage == "wing"]
-    if not wing_out:
-        blocks.append(("p", "Not run in this study (stage wing not selected)."))
+    done = _stage(blocks, outcomes, "wing",
+                  "2. Soft wing polars, one-way and two-way coupled (paper Fig. 4-5)")
+    if not done:
         return
     cfd = paper["soft_wing"]["cfd"]
     blocks.append(("p", "The paper shows these polars as curves only, against water-tunnel "
@@ -212,13 +221,9 @@ def _wing_section(blocks, outcomes, paper, figs: Path) -> None:
                    "No difference to a paper number can be formed here; the table gives ours. "
                    "The paper's CFD is one-way (profiles from the pressure alone); two-way adds "
                    "the flow load on the silicone."))
-    _failed(blocks, wing_out)
-    records = [(o, r) for o in wing_out if o.status in ("done", "partial")
-               for r in o.summary["records"]]
-    if not records:
-        return
+    records = [(o, r) for o in done for r in o.summary["records"]]
     plt = _plt()
-    for speed in sorted({float(o.name.split("_")[0][6:]) for o in wing_out}):
+    for speed in sorted({float(o.name.split("_")[0][6:]) for o in done}):
         at = [r for o, r in records if o.name.startswith(f"wing/U{speed:.2f}")]
         if not at:
             continue
@@ -276,7 +281,7 @@ def _wing_section(blocks, outcomes, paper, figs: Path) -> None:
         blocks.append(("p", f"Coupling iterations per point: median {np.median(its):g}, "
                        f"max {max(its)} over {len(its)} points (accelerator IQN-ILS)."))
     blocks.append(("img", "figures/coupling_residuals.png", "Coupling residual histories"))
-    blocks.append(("code", wing_out[0].summary.get("command", "")))
+    blocks.append(("code", done[0].summary.get("command", "")))
 
 
 def _scale(v, s=1e3):
@@ -284,15 +289,10 @@ def _scale(v, s=1e3):
 
 
 def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
-    blocks.append(("h", 2, "3. Rigid glider validation (paper Fig. 7)"))
-    gl = [o for o in outcomes if o.stage == "glider"]
+    gl = _stage(blocks, outcomes, "glider", "3. Rigid glider validation (paper Fig. 7)")
     if not gl:
-        blocks.append(("p", "Not run in this study (stage glider not selected)."))
         return
-    _failed(blocks, gl)
     g = paper["glider"]
-    if not any(o.status in ("done", "partial") for o in gl):
-        return
     exp_cd = g["validation_numbers"]["experimental_mean_CD"]
     paper_cd = exp_cd + g["validation_numbers"]["paper_cfd_mean_CD_overestimate"]
     plt = _plt()
@@ -300,8 +300,6 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
     rows = []
     polars = {}
     for o in gl:
-        if o.status not in ("done", "partial"):
-            continue
         speed = float(o.name.split("U")[1])
         ok = [r for r in o.summary["rows"] if r["converged"]]
         polars[speed] = {r["alpha_deg"]: r for r in ok}
@@ -345,8 +343,7 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
                          "difference", "< 3 %", _f(100 * d, ".2f", " %"), "-"])
     blocks.append(("table", ["U [m/s]", "quantity", "target / paper", "ours", "difference"],
                    rows))
-    means = [o.summary["fit"].get("CD_mean") for o in gl if o.status in ("done", "partial")]
-    means = [m for m in means if m is not None]
+    means = [o.summary["fit"]["CD_mean"] for o in gl if "CD_mean" in o.summary["fit"]]
     over = g["validation_numbers"]["paper_cfd_mean_CD_overestimate"]
     verdict = ""
     if means:
@@ -363,14 +360,9 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
 def _soft_section(blocks, outcomes, paper, figs: Path) -> None:
     from fsi.glider.softwing import max_efficiency, plot_by_inflation
 
-    blocks.append(("h", 2, "4. Soft-wing glider: efficiency and pitch (paper Fig. 9, Fig. 8 "
-                   "left)"))
-    soft = [o for o in outcomes if o.stage == "soft"]
-    if not soft:
-        blocks.append(("p", "Not run in this study (stage soft not selected)."))
-        return
-    _failed(blocks, soft)
-    rows = [r for o in soft if o.status in ("done", "partial") for r in o.summary["rows"]]
+    soft = _stage(blocks, outcomes, "soft", "4. Soft-wing glider: efficiency and pitch "
+                  "(paper Fig. 9, Fig. 8 left)")
+    rows = [r for o in soft for r in o.summary["rows"]]
     if not rows:
         return
     speed = rows[0]["speed_m_s"]
@@ -422,14 +414,9 @@ def _soft_section(blocks, outcomes, paper, figs: Path) -> None:
 
 
 def _roll_section(blocks, outcomes, paper, figs: Path) -> None:
-    blocks.append(("h", 2, "5. Roll moment from differential inflation (paper Fig. 8 right)"))
-    roll = [o for o in outcomes if o.stage == "roll"]
-    if not roll:
-        blocks.append(("p", "Not run in this study (stage roll not selected)."))
-        return
-    _failed(blocks, roll)
-    ok = sorted((o.summary for o in roll if o.status in ("done", "partial")),
-                key=lambda r: r["delta_inflation_mL"])
+    roll = _stage(blocks, outcomes, "roll",
+                  "5. Roll moment from differential inflation (paper Fig. 8 right)")
+    ok = sorted((o.summary for o in roll), key=lambda r: r["delta_inflation_mL"])
     if not ok:
         return
     blocks.append(("table", ["+V right / -V left [mL]", "CM_roll", "CL", "CD", "converged",
