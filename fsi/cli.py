@@ -297,7 +297,7 @@ def _study(args) -> int:
 
     from fsi.config import from_table, read_case, write_case
     from fsi.logs import show_progress
-    from fsi.study.paper import CASE_TABLES, STAGES, PaperStudy, paper_cases
+    from fsi.study.paper import CASE_TABLES, STAGES, PaperStudy, launcher, paper_cases
     from fsi.study.pipeline import STATUSES, Progress, run_study
     from fsi.study.report import write_report
 
@@ -323,8 +323,7 @@ def _study(args) -> int:
     show_progress(progress)
     outcomes = run_study(cases, out, force=args.force, retry=args.retry, comm=comm,
                          progress=progress, compute=not args.report_only)
-    launcher = f"mpiexec -n {comm.size} " if comm.size > 1 else ""
-    command = launcher + "fsi " + " ".join(args.argv)
+    command = launcher(comm) + "fsi " + " ".join(args.argv)
     if comm.rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         counts = {s: sum(o.status == s for o in outcomes) for s in STATUSES}

@@ -298,7 +298,7 @@ def _soft_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
             rows = soft_polar(run_opts, speed, v, study.soft_aoa_deg, directory,
                               out / "sections", comm, force=force)
             return {"converged": all(r["converged"] for r in rows), "rows": rows,
-                    "command": f"{_launcher(comm)}python demos/soft_wing_glider.py "
+                    "command": f"{launcher(comm)}python demos/soft_wing_glider.py "
                                f"--speed {speed:g} --inflation {v:g} --aoa "
                                f"{','.join(f'{a:g}' for a in study.soft_aoa_deg)} "
                                f"--preset {run_opts.preset} --model {run_opts.model} "
@@ -319,7 +319,7 @@ def _roll_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
     for v in study.roll_inflations_mL:
         def run(directory: Path, force: bool, v=v) -> dict:
             row = roll_point(run_opts, speed, v, out / "sections", comm)
-            return {**row, "command": f"{_launcher(comm)}python demos/"
+            return {**row, "command": f"{launcher(comm)}python demos/"
                     f"soft_wing_glider.py --speed {speed:g} --inflation 0 --aoa 0 --roll {v:g} "
                     f"--preset {run_opts.preset} --model {run_opts.model} --out DIR"}
 
@@ -330,7 +330,8 @@ def _roll_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
     return cases
 
 
-def _launcher(comm) -> str:
+def launcher(comm) -> str:
+    """How a command of this run is started ("mpiexec -n N " under MPI)."""
     return f"mpiexec -n {comm.size} " if comm.size > 1 else ""
 
 

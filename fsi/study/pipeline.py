@@ -169,8 +169,7 @@ def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bo
         raise ValueError(f"case names are not unique: {names}")
     progress = progress or Progress(list(cases))
     outcomes = []
-    todo = list(cases)
-    for case in todo:
+    for case in cases:
         record_path = out / "cases" / case.name / "outcome.json"
         record = None if force else _load(record_path, comm)
         digest = case.hash
