@@ -40,3 +40,18 @@ def test_constants_are_tmr_sst_2003():
     # gamma_i = beta_i / beta* - sigma_wi kappa^2 / sqrt(beta*) (TMR's definition of gamma_1)
     assert c.gamma1 == pytest.approx(c.beta1 / c.beta_star
                                      - c.sigma_w1 * c.kappa**2 / np.sqrt(c.beta_star), abs=3e-3)
+
+
+def test_reused_jacobian_reaches_the_same_flat_plate_solution():
+    """A factorisation every 6th pseudo step (GMRES on the current Jacobian in between,
+    preconditioned by the old LU) converges like Newton and to Newton's cf(x).
+
+    On this mesh chord steps (the old Jacobian itself) diverged at pseudo step 33.
+    """
+    opts = PlateMesh(nx_plate=24, nx_up=8, ny=32, y1_m=5e-6)
+    newton = flat_plate(opts, comm=MPI.COMM_SELF, jacobian_lag=1)
+    lagged = flat_plate(opts, comm=MPI.COMM_SELF, jacobian_lag=6)
+    assert newton["converged"] and lagged["converged"]
+    assert abs(lagged["iterations"] - newton["iterations"]) <= 2
+    assert lagged["cf"] == pytest.approx(newton["cf"], rel=1e-4)
+    assert np.allclose(lagged["profile"]["cf"], newton["profile"]["cf"], rtol=1e-3)

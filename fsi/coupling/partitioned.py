@@ -113,15 +113,20 @@ class PartitionedFSI:
         """
         self.x = self.structure.displacement().ravel()
 
-    def solve_static(self) -> CouplingResult:
-        """Static aeroelastic equilibrium (steady flow, quasi-static solid)."""
-        return self._window(dt=None)
+    def solve_static(self, flow_is_current: bool = False) -> CouplingResult:
+        """Static aeroelastic equilibrium (steady flow, quasi-static solid).
+
+        ``flow_is_current``: the flow was just converged on the mesh of the first iterate
+        (a one-way solve of the same shape); the first iteration takes its forces instead of
+        solving it again.
+        """
+        return self._window(dt=None, flow_is_current=flow_is_current)
 
     def advance(self, dt: float) -> CouplingResult:
         """One time window of length ``dt`` [s]."""
         return self._window(dt=dt)
 
-    def _window(self, dt: float | None) -> CouplingResult:
+    def _window(self, dt: float | None, flow_is_current: bool = False) -> CouplingResult:
         s = self.settings
         t0 = time.perf_counter()
         self.window += 1
@@ -138,7 +143,10 @@ class PartitionedFSI:
             ti = time.perf_counter()
             try:
                 d_f = self.to_fluid.consistent(x.reshape(-1, self.gdim))
-                f_f = self.flow.solve(d_f, dt)
+                if k == 1 and flow_is_current:
+                    f_f = self.flow.forces()
+                else:
+                    f_f = self.flow.solve(d_f, dt)
                 f_s = self.forces_map.conservative(f_f)
                 x_tilde = self.structure.solve(f_s).ravel()
             except ConvergenceError as exc:

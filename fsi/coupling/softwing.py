@@ -214,7 +214,7 @@ class SoftWingFSI:
         record = {"alpha_deg": float(alpha_deg), "inflation_mL": float(volume_mL),
                   "pressure_Pa": pressure, "one_way": one}
         try:
-            result = self.driver.solve_static()
+            result = self.driver.solve_static(flow_is_current=True)
             converged, history = True, result.history
         except CouplingError as exc:
             log.warning("alpha %g, %g mL: %s", alpha_deg, volume_mL, exc)

@@ -269,7 +269,7 @@ def fsi1(opts: TurekHronMesh | None = None, coupling: CouplingSettings | None = 
     t0 = time.perf_counter()
     driver, flow, solid = build_fsi1(opts, coupling, comm)
     try:
-        result = driver.solve_static()
+        result = driver.solve_static(flow_is_current=True)
     except CouplingError as exc:  # report what was reached: the last iterate is kept
         log.error("FSI1: %s", exc)
         result = CouplingResult(False, len(exc.history), exc.history)

@@ -97,7 +97,8 @@ def plate_mesh(opts: PlateMesh, comm=MPI.COMM_WORLD):
 
 
 def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.COMM_WORLD,
-               max_it: int = 400, rans_settings: RANSSettings | None = None) -> dict:
+               max_it: int = 400, rans_settings: RANSSettings | None = None,
+               jacobian_lag: int = 6) -> dict:
     """Steady SST flat plate; cf(x) along the plate and cf at TMR's station x = 0.97.
 
     Args:
@@ -106,6 +107,7 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
         comm: communicator.
         max_it: pseudo time steps.
         rans_settings: settings of the k and omega solves.
+        jacobian_lag: pseudo steps per Jacobian (:class:`FlowSettings`; the airfoil's 6).
     """
     ref = benchmarks()["nasa_tmr"]["flat_plate_zpg"]
     opts = opts or PlateMesh()
@@ -117,7 +119,8 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
     rans = RANSSolver(mesh, tags, nu, model, (k_inf, w_inf), U, rans_settings or RANSSettings())
     settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
                             grad_div=BOUNDARY_LAYER_GRAD_DIV,
-                            lag_tau=True, steady_rtol=1e-8, steady_max_it=max_it)
+                            lag_tau=True, steady_rtol=1e-8, steady_max_it=max_it,
+                            jacobian_lag=jacobian_lag)
     flow = IncompressibleFlow(
         mesh, tags, nu, [Inlet(INLET, (U, 0.0)), Slip(SYMMETRY, 1), Wall(PLATE),
                          Slip(TOP, 1), Outlet(OUTLET)], settings, turbulence=rans)
@@ -133,7 +136,7 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
             "converged": report.converged, "iterations": report.iterations,
             "num_dofs": flow.num_dofs() + 2 * rans.S1.dofmap.index_map.size_global,
             "cells": [opts.nx_up + opts.nx_plate, opts.ny], "y1_m": opts.y1_m,
-            "wall_time_s": time.perf_counter() - t0,
+            "wall_time_s": time.perf_counter() - t0, "jacobian_lag": jacobian_lag,
             "profile": {"x": x_cf.tolist(), "cf": cf.tolist()},
             "history": report.history}
 

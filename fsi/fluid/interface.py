@@ -63,6 +63,10 @@ class FlowInterface:
             self.flow.update_boundary_values()
             report = self.flow.advance(dt)
         self.last_report = report
+        return self.forces()
+
+    def forces(self) -> np.ndarray:
+        """Nodal forces of the current flow at :attr:`force_points`, (n, gdim) [N/m]."""
         return self.flow.nodal_forces(self.tags, self.rho)
 
     def save_state(self) -> None:

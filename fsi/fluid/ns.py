@@ -88,6 +88,17 @@ class FlowSettings:
         newton_max_it: Newton iterations of a time step.
         lag_tau: evaluate tau_M with the previous iterate / time level (not differentiated:
             a more robust, inexact Newton for high-Reynolds starts).
+        jacobian_lag: in a steady solve the LU factorisation is rebuilt at the first pseudo
+            step and then every this many steps, and reused in between (the factorisation
+            is most of a Newton step's cost). 1: a new one every step (plain Newton).
+        lagged_step: how the steps between two factorisations are taken: "krylov" (default:
+            the current Jacobian is assembled and solved by GMRES to ``krylov_rtol``,
+            preconditioned by the old factorisation, which is rebuilt at once if GMRES does
+            not converge in ``krylov_max_it``: Newton's iteration count at a lower cost) or
+            "chord" (the old Jacobian itself, one back-substitution: cheaper again, but it
+            diverged on a small SST flat plate and on the glider where Newton converges).
+        krylov_rtol: relative tolerance of those GMRES solves (an inexact Newton step).
+        krylov_max_it: their iteration limit.
         quadrature_degree: quadrature degree of all integrals; 0 means 2 * degree + 1 (exact
             for the Galerkin convection term on affine cells; the stabilisation terms are not
             polynomial, and without a fixed degree UFL's estimate makes assembly slow).
@@ -109,6 +120,10 @@ class FlowSettings:
     newton_max_it: int = 15
     quadrature_degree: int = 0
     lag_tau: bool = False
+    jacobian_lag: int = 1
+    lagged_step: str = "krylov"
+    krylov_rtol: float = 1e-3
+    krylov_max_it: int = 30
 
     def __post_init__(self):
         checks = {
@@ -126,6 +141,10 @@ class FlowSettings:
             "newton_rtol": (0 < self.newton_rtol < 1, "(0, 1)"),
             "newton_max_it": (self.newton_max_it >= 1, ">= 1"),
             "quadrature_degree": (self.quadrature_degree >= 0, ">= 0 (0: 2 degree + 1)"),
+            "jacobian_lag": (self.jacobian_lag >= 1, ">= 1 (1: a new Jacobian every step)"),
+            "lagged_step": (self.lagged_step in ("chord", "krylov"), "chord|krylov"),
+            "krylov_rtol": (0 < self.krylov_rtol < 1, "(0, 1)"),
+            "krylov_max_it": (self.krylov_max_it >= 1, ">= 1"),
         }
         check_ranges("flow", self, checks)
         if self.degree == 1 and not self.supg:
@@ -581,7 +600,12 @@ class IncompressibleFlow:
         pc = ksp.getPC()
         pc.setType("lu")
         pc.setFactorSolverType("mumps")
-        ksp.setType("preonly")
+        s = self.settings
+        if s.jacobian_lag > 1 and s.lagged_step == "krylov":
+            ksp.setType("gmres")
+            ksp.setTolerances(rtol=s.krylov_rtol, atol=0.0, max_it=s.krylov_max_it)
+        else:
+            ksp.setType("preonly")
         ksp.setFromOptions()
         self.ksp = ksp
 
@@ -599,17 +623,32 @@ class IncompressibleFlow:
         fem_petsc.set_bc(self.b, self._bcs, x0=x, alpha=-1.0)
         return self.b.norm()
 
-    def _newton_update(self, relax: float = 1.0):
-        """One Newton correction from the residual in ``self.b``."""
-        self.A.zeroEntries()
-        fem_petsc.assemble_matrix(self.A, self.J, bcs=self._bcs, diag=1.0)
-        self.A.assemble()
+    def _newton_update(self, relax: float = 1.0, factorise: bool = True):
+        """One Newton correction from the residual in ``self.b``; True if it factorised.
+
+        ``factorise`` False: the last factorisation is reused, with the last Jacobian (a
+        chord step) or, with ``lagged_step = "krylov"``, as GMRES preconditioner of the
+        current one.
+        """
+        krylov = self.ksp.getType() != "preonly"
+        if factorise or krylov:
+            self.A.zeroEntries()
+            fem_petsc.assemble_matrix(self.A, self.J, bcs=self._bcs, diag=1.0)
+            self.A.assemble()
+        pc = self.ksp.getPC()
+        pc.setReusePreconditioner(not factorise)
         self.ksp.solve(self.b, self.dw)
         reason = self.ksp.getConvergedReason()
+        if reason < 0 and not factorise:  # the old factorisation is too far off: a new one
+            pc.setReusePreconditioner(False)
+            self.ksp.solve(self.b, self.dw)
+            reason = self.ksp.getConvergedReason()
+            factorise = True
         if reason < 0:
             raise ConvergenceError(f"flow: linear solve failed (KSP reason {reason})")
         self.w.x.petsc_vec.axpy(-relax, self.dw)
         self.w.x.scatter_forward()
+        return factorise
 
     def _check_finite(self, value, where):
         if not np.isfinite(value):
@@ -638,6 +677,7 @@ class IncompressibleFlow:
         r0 = None
         history = []
         saved = self.w.x.array.copy()
+        lagged = 0  # chord steps since the last Jacobian
         for it in range(1, s.steady_max_it + 1):
             self.w_n.x.array[:] = self.w.x.array
             self._inv_cfl.value = 0.0 if math.isinf(cfl) else 1.0 / cfl
@@ -674,8 +714,9 @@ class IncompressibleFlow:
             if converged and it > 1:
                 break
             saved = self.w.x.array.copy()
+            fresh = it == 1 or lagged + 1 >= s.jacobian_lag
             try:
-                self._newton_update()
+                lagged = 0 if self._newton_update(factorise=fresh) else lagged + 1
                 if self.turbulence is not None:
                     self.turbulence.step(self, cfl)
             except ConvergenceError as exc:

@@ -174,9 +174,14 @@ class SectionFlow:
         else:  # as on the TMR flat plate
             from fsi.fluid.rans import BOUNDARY_LAYER_GRAD_DIV
 
+            # the SST solve is paced by the model's pseudo time, not by Newton: a
+            # factorisation every 6th step (GMRES steps in between) gave the same 213 steps
+            # and CL to 1e-9 in 43 s against 70 s (coarse soft-wing mesh, 0.40 m/s, 2 deg,
+            # 2 ranks). Chord steps took 25 s here but diverged on a 24 x 32 flat plate.
             settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
                                     grad_div=BOUNDARY_LAYER_GRAD_DIV, lag_tau=True,
-                                    steady_rtol=1e-8, steady_max_it=case.max_iterations)
+                                    steady_rtol=1e-8, steady_max_it=case.max_iterations,
+                                    jacobian_lag=6)
         self.flow = IncompressibleFlow(
             self.mesh, self.tags, nu,
             [*(Wall(t, case.wall_law) for t in self.walls),

@@ -190,9 +190,14 @@ class GliderFlow:
                                     freestream, U,
                                     RANSSettings(initial_viscosity_ratio=100.0,
                                                  frozen_iterations=20), velocity_degree=1)
+        # a factorisation every 6th step, GMRES on the current Jacobian in between: coarse,
+        # 0.50 m/s, 4 deg: the same 45 steps and CL to 1e-5 in 86 s against 185 s (2 ranks);
+        # chord steps (the old Jacobian itself) diverged with a factorisation every 3rd or
+        # 8th step and converged with every 4th
         settings = FlowSettings(degree=1, cfl_initial=2.0, cfl_growth=1.1, cfl_max=case.cfl_max,
                                 lag_tau=True, steady_rtol=1e-8, divergence_factor=1e6,
-                                steady_max_it=case.max_iterations)
+                                steady_max_it=case.max_iterations, jacobian_lag=6,
+                                krylov_rtol=1e-2)
         self.flow = IncompressibleFlow(self.mesh, self.tags, case.nu_m2_s, boundaries,
                                        settings, turbulence=turbulence)
         self.flow.w.x.array[self.flow._V_to_W[0::3]] = U  # start: the freestream

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
+import fsi
 from fsi.glider.flow import COLUMNS, GliderCase, GliderFlow, resolved_scale, reynolds
 from fsi.glider.geometry import GliderDomain, GliderGeometry, GliderMesh, GliderModel, mesh_preset
 from fsi.results import write_csv, write_json
@@ -30,8 +31,9 @@ CASE_TABLES = {"glider_case": GliderCase, "glider": GliderGeometry, "domain": Gl
 
 def case_hash(glider: GliderGeometry, domain: GliderDomain, mesh: GliderMesh,
               case: GliderCase, sections=None) -> str:
-    """Hash of everything a point depends on except its angle."""
-    key = {"glider": asdict(glider), "domain": asdict(domain), "mesh": asdict(mesh),
+    """Hash of everything a point depends on except its angle (and the code version)."""
+    key = {"fsi": fsi.__version__, "glider": asdict(glider), "domain": asdict(domain),
+           "mesh": asdict(mesh),
            "case": {k: v for k, v in asdict(case).items() if k != "aoa_deg"},
            "sections": None if sections is None else [
                np.round(np.vstack([p.upper, p.lower]), 12).tolist() for p in sections]}
