@@ -215,11 +215,11 @@ def _couple(args) -> int:
     if args.case and args.case_option:
         raise ParameterError("--case", args.case_option, "one case file (CASE or --case)")
     args.case = args.case or args.case_option
-    if args.case:
-        parts = read_case(args.case, CASE_TABLES)
+    defaults = {"mesh": coarse_fluid_mesh(), "coupling": default_coupling()}
+    if args.case:  # a table or key it leaves out: as without a case file
+        parts = read_case(args.case, CASE_TABLES, defaults)
     else:
-        parts = {name: cls() for name, cls in CASE_TABLES.items()}
-        parts["mesh"], parts["coupling"] = coarse_fluid_mesh(), default_coupling()
+        parts = {name: cls() for name, cls in CASE_TABLES.items()} | defaults
     case, coupling = parts["couple"], parts["coupling"]
     if args.aoa is not None:
         case.aoa_deg = parse_aoa(args.aoa)

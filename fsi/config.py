@@ -5,6 +5,7 @@ of range is refused with a :class:`~fsi.errors.ParameterError` that names ``tabl
 throughout; the unit is part of each key's name (``pressure_Pa``, ``chord_m``) or its docs.
 """
 
+import copy
 import dataclasses
 import tomllib
 import types
@@ -31,13 +32,18 @@ def _accepts(tp, value) -> bool:
     return True
 
 
-def from_table(cls, table: dict, where: str):
-    """Build dataclass ``cls`` from a TOML table, naming ``where.key`` in every error."""
+def from_table(cls, table: dict, where: str, default=None):
+    """Build dataclass ``cls`` from a TOML table, naming ``where.key`` in every error.
+
+    ``default``: an instance of ``cls`` whose values fill the keys the table leaves out
+    (else the dataclass defaults).
+    """
     if not isinstance(table, dict):
         raise ParameterError(where, table, "a table")
     fields = {f.name: f for f in dataclasses.fields(cls)}
     hints = typing.get_type_hints(cls)
-    kwargs = {}
+    kwargs = {} if default is None else {
+        f.name: copy.deepcopy(getattr(default, f.name)) for f in dataclasses.fields(cls) if f.init}
     for key, value in table.items():
         if key not in fields:
             raise ParameterError(f"{where}.{key}", value, "one of " + ", ".join(fields),
@@ -56,11 +62,13 @@ def to_table(obj) -> dict:
     return {k: v for k, v in dataclasses.asdict(obj).items() if v is not None}
 
 
-def read_case(path: str | Path, tables: dict[str, type]) -> dict:
+def read_case(path: str | Path, tables: dict[str, type], defaults: dict | None = None) -> dict:
     """Read a case file; return ``{table: dataclass instance}`` for every known table.
 
-    Missing tables get their defaults; an unknown table is refused.
+    Missing tables and keys get the values of ``defaults[table]`` (the instances the command
+    uses without a case file) or else the dataclass defaults; an unknown table is refused.
     """
+    defaults = defaults or {}
     try:
         data = tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
@@ -70,7 +78,8 @@ def read_case(path: str | Path, tables: dict[str, type]) -> dict:
     for name in data:
         if name not in tables and name != "results":
             raise ParameterError(name, "[table]", "tables " + ", ".join(tables), "unknown table")
-    return {name: from_table(cls, data.get(name, {}), name) for name, cls in tables.items()}
+    return {name: from_table(cls, data.get(name, {}), name, defaults.get(name))
+            for name, cls in tables.items()}
 
 
 def write_case(path: str | Path, parts: dict, results: dict | None = None) -> None:

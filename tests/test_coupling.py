@@ -312,6 +312,28 @@ def test_couple_case_file_refuses_bad_input(tmp_path, capsys, table, key, value,
     assert name in err and "Traceback" not in err
 
 
+def test_a_case_file_leaving_out_tables_and_keys_gets_the_command_defaults(tmp_path):
+    """``fsi couple --case`` without a [coupling] table (or with some of its keys) couples
+    as ``fsi couple`` without a case file: the soft wing's IQN-ILS at 1e-3, not the
+    dataclass's 1e-8 (32 coupling iterations instead of 3 per point, measured)."""
+    from dataclasses import replace
+
+    import tomli_w
+
+    from fsi.config import read_case
+    from fsi.coupling.softwing import CASE_TABLES, coarse_fluid_mesh, default_coupling
+
+    defaults = {"mesh": coarse_fluid_mesh(), "coupling": default_coupling()}
+    case = tmp_path / "case.toml"
+    case.write_text(tomli_w.dumps({"couple": {"speed_m_s": 0.25}}))
+    parts = read_case(case, CASE_TABLES, defaults)
+    assert parts["mesh"] == coarse_fluid_mesh() and parts["coupling"] == default_coupling()
+    case.write_text(tomli_w.dumps({"coupling": {"max_iterations": 7}}))
+    parts = read_case(case, CASE_TABLES, defaults)
+    assert parts["coupling"] == replace(default_coupling(), max_iterations=7)
+    assert defaults["coupling"] == default_coupling()  # the defaults were not changed
+
+
 def test_inflation_pressures_follow_the_paper():
     from fsi.coupling.softwing import inflation_pressure_Pa
 

@@ -112,6 +112,11 @@ def test_tiny_glider_mesh_and_loads():
     assert row["CL"] > 0 and row["CD"] > 0
     assert row["CY"] == 0 and row["CM_roll"] == 0  # half model: zero by symmetry
     assert abs(row["CL_hull"] + row["CL_wing_right"] - row["CL"]) < 1e-12
+    # the restart after a diverged warm start is the cold start: the same steps, the same CL
+    flow.restart_from_freestream()
+    again = flow.solve()
+    assert again["iterations"] == row["iterations"]
+    assert again["CL"] == pytest.approx(row["CL"], rel=1e-10, abs=1e-14)
 
 
 def test_reynolds_similarity_of_scaled_gliders():

@@ -207,8 +207,18 @@ class SoftWingFSI:
                 raise ConvergenceError(f"inflation to {pressure:g} Pa: {inflation.message}")
         self.driver.restart_from_structure()
         one_shape = self._shape()
-        self.flow_interface.solve(self.driver.to_fluid.consistent(
-            self.driver.x.reshape(-1, 2)))
+        wall = self.driver.to_fluid.consistent(self.driver.x.reshape(-1, 2))
+        try:
+            self.flow_interface.solve(wall)
+        except ConvergenceError as exc:
+            # from the previous shape's flow the jump can be too large (0.25 m/s, 0 deg,
+            # 30 -> 60 mL diverged); uniform flow on the new shape is the start every first
+            # point of an angle converges from
+            log.warning("alpha %g, %g mL: the one-way flow from the previous shape's flow "
+                        "failed (%s); again from uniform flow", alpha_deg, volume_mL, exc)
+            self.flow.restart_from_freestream()
+            self.flow_interface.solve(wall)
+            one_shape["flow_restarted"] = True
         one = {**one_shape, **self._coefficients()}
         # two-way
         record = {"alpha_deg": float(alpha_deg), "inflation_mL": float(volume_mL),

@@ -187,7 +187,23 @@ class SectionFlow:
             [*(Wall(t, case.wall_law) for t in self.walls),
              Farfield(FARFIELD, self._freestream)],
             settings, turbulence=turbulence)
-        self.flow.w.x.array[self.flow._V_to_W[0::2]] = U
+        self.restart_from_freestream()
+
+    def restart_from_freestream(self) -> None:
+        """Uniform flow at the current angle, zero pressure, SST back at its start.
+
+        The farfield vortex is off until the lift is measured again.
+        """
+        self.cl = 0.0
+        a = math.radians(self.alpha)
+        w = self.flow.w.x.array
+        w[:] = 0.0
+        w[self.flow._V_to_W[0::2]] = self.case.speed * math.cos(a)
+        w[self.flow._V_to_W[1::2]] = self.case.speed * math.sin(a)
+        self.flow.w.x.scatter_forward()
+        self.flow.update_boundary_values()
+        if self.flow.turbulence is not None:
+            self.flow.turbulence.restart()
 
     def _freestream(self, x):
         """Freestream plus the point vortex of the current lift (Kutta-Joukowski).

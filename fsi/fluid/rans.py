@@ -131,9 +131,7 @@ class RANSSolver:
         self.W = fem.Function(self.S1, name="ln_omega")
         self.k_n = fem.Function(self.S1)
         self.W_n = fem.Function(self.S1)
-        self.k.x.array[:] = max(self.k_inf,
-                                self.settings.initial_viscosity_ratio * nu * self.omega_inf)
-        self.W.x.array[:] = np.log(self.omega_inf)
+        self._set_initial_fields()
         self.u_lag = fem.Function(fem.functionspace(mesh, ("Lagrange", velocity_degree,
                                                            (gdim,))))
         self.d = None  # wall distance, set by attach()
@@ -143,6 +141,26 @@ class RANSSolver:
         self.last_update = {"dW": np.inf, "dk": np.inf}
         self._cfl = fem.Constant(mesh, PETSc.ScalarType(5.0))
         self._calls = 0  # outer iterations seen (the frozen start counts them)
+
+    def _set_initial_fields(self) -> None:
+        self.k.x.array[:] = max(self.k_inf,
+                                self.settings.initial_viscosity_ratio * self.nu * self.omega_inf)
+        self.W.x.array[:] = np.log(self.omega_inf)
+
+    def restart(self) -> None:
+        """Back to the start: freestream k and omega, the frozen iterations, the initial floor.
+
+        For a restart of the flow from uniform flow.
+        """
+        self._set_initial_fields()
+        for bc in self._bcs_k:
+            bc.set(self.k.x.array)
+        for bc in self._bcs_W:
+            bc.set(self.W.x.array)
+        self._floor.value = self._floor0
+        self._calls = 0
+        self.last_update = {"dW": np.inf, "dk": np.inf}
+        self.u_lag.interpolate(self.flow.velocity())
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -157,6 +175,7 @@ class RANSSolver:
         self._d_closure = ufl.max_value(self.d, d_floor)
         floor0 = self.settings.initial_viscosity_ratio * self.nu \
             if self.settings.frozen_iterations > 0 else 0.0
+        self._floor0 = floor0
         self._floor = fem.Constant(self.mesh, PETSc.ScalarType(floor0))
         self.nu_t = ufl.max_value(
             self.model.nu_t(self.u_lag, self.k, self.W, self._d_closure, self.nu), self._floor)

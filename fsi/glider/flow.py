@@ -200,15 +200,24 @@ class GliderFlow:
                                 krylov_rtol=1e-2)
         self.flow = IncompressibleFlow(self.mesh, self.tags, case.nu_m2_s, boundaries,
                                        settings, turbulence=turbulence)
-        self.flow.w.x.array[self.flow._V_to_W[0::3]] = U  # start: the freestream
+        self.restart_from_freestream()
         self._parts = self._part_nodes()
         self.setup_time_s = time.perf_counter() - t0
         self.history = []
-        self.started_from = None  # alpha [deg] of the flow this one started from
 
     @property
     def num_cells(self) -> int:
         return self.mesh.topology.index_map(3).size_global
+
+    def restart_from_freestream(self) -> None:
+        """Uniform flow (U, 0, 0), zero pressure (and SST at its start): the cold start."""
+        w = self.flow.w.x.array
+        w[:] = 0.0
+        w[self.flow._V_to_W[0::3]] = self.case.speed_m_s
+        self.flow.w.x.scatter_forward()
+        if self.flow.turbulence is not None:
+            self.flow.turbulence.restart()
+        self.started_from = None
 
     def start_from(self, previous: "GliderFlow") -> None:
         """Start from a neighbour angle's flow, turned with the body, instead of uniform flow.
