@@ -195,6 +195,7 @@ class SectionFlow:
         The farfield vortex is off until the lift is measured again.
         """
         self.cl = 0.0
+        self.at_freestream = True  # until the next solve
         a = math.radians(self.alpha)
         w = self.flow.w.x.array
         w[:] = 0.0
@@ -248,6 +249,7 @@ class SectionFlow:
         Returns the flow's StepReport; raises ConvergenceError on divergence (the state
         before the failing step is kept).
         """
+        self.at_freestream = False
         return self.flow.solve_steady(monitor=self._monitor, monitor_tol=self.case.cl_tol)
 
     def coefficients(self) -> dict:
