@@ -68,3 +68,35 @@ def test_self_intersecting_profile_file_is_refused(tmp_path):
     run = subprocess.run(CMD + SMALL + ["--profile", str(dat), "--out", str(tmp_path)],
                          capture_output=True, text=True)
     assert run.returncode == 2 and "profile" in run.stderr, run.stderr
+
+
+def test_restart_after_a_failed_factorisation():
+    """A restart from uniform flow forgets a failed LU factorisation: PETSc's MUMPS keeps
+    failing on a KSP whose factorisation failed once, also for a good matrix. Laminar NACA
+    0012 at Re 1000, 4 deg: the restarted solve converges to the CL of a fresh one (without
+    the reset it failed at its first step: "linear solve failed")."""
+    import numpy as np
+    from mpi4py import MPI
+
+    from fsi.errors import ConvergenceError
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     model="laminar", aoa_deg=[4.0])
+    opts = AirfoilMesh(farfield_chords=20, surface_cells=60)
+    fresh = SectionFlow(case, opts, MPI.COMM_SELF)
+    fresh.set_alpha(4.0)
+    assert fresh.converge().converged
+    flow = SectionFlow(case, opts, MPI.COMM_SELF)
+    flow.set_alpha(4.0)
+    flow.flow.w.x.array[:] = np.nan  # a Jacobian MUMPS cannot factorise
+    flow.flow._residual()
+    with pytest.raises(ConvergenceError, match="linear solve failed"):
+        flow.flow._newton_update()
+    flow.restart_from_freestream()
+    report = flow.converge()
+    assert report.converged
+    # the restart starts from the 4 deg freestream, the fresh flow from 0 deg: equal to the
+    # solves' convergence on CL (1e-4 over 10 steps)
+    assert flow.coefficients()["CL"] == pytest.approx(fresh.coefficients()["CL"], abs=1e-4)

@@ -637,18 +637,39 @@ class IncompressibleFlow:
             self.A.assemble()
         pc = self.ksp.getPC()
         pc.setReusePreconditioner(not factorise)
-        self.ksp.solve(self.b, self.dw)
-        reason = self.ksp.getConvergedReason()
+        reason = self._linear_solve()
         if reason < 0 and not factorise:  # the old factorisation is too far off: a new one
             pc.setReusePreconditioner(False)
-            self.ksp.solve(self.b, self.dw)
-            reason = self.ksp.getConvergedReason()
+            reason = self._linear_solve()
             factorise = True
         if reason < 0:
             raise ConvergenceError(f"flow: linear solve failed (KSP reason {reason})")
         self.w.x.petsc_vec.axpy(-relax, self.dw)
         self.w.x.scatter_forward()
         return factorise
+
+    def _linear_solve(self) -> int:
+        """Solve A dw = b; return the KSP's converged reason (< 0: failed).
+
+        A PETSc error (MUMPS failing on a solve after a failed factorisation) is a failure.
+        """
+        try:
+            self.ksp.solve(self.b, self.dw)
+        except PETSc.Error:
+            return int(PETSc.KSP.ConvergedReason.DIVERGED_PC_FAILED)
+        return self.ksp.getConvergedReason()
+
+    def reset_factorisations(self) -> None:
+        """Forget the LU factorisations (of the flow and the turbulence model).
+
+        After a failed factorisation PETSc's MUMPS keeps failing on the same KSP, also for a
+        good matrix (measured on a 4 x 4 matrix with a zero pivot): a restart after a
+        divergence must start from a reset solver.
+        """
+        self.ksp.reset()
+        self.ksp.setOperators(self.A)
+        if self.turbulence is not None:
+            self.turbulence.reset_factorisations()
 
     def _check_finite(self, value, where):
         if not np.isfinite(value):

@@ -203,6 +203,7 @@ class SectionFlow:
         w[self.flow._V_to_W[1::2]] = self.case.speed * math.sin(a)
         self.flow.w.x.scatter_forward()
         self.flow.update_boundary_values()
+        self.flow.reset_factorisations()
         if self.flow.turbulence is not None:
             self.flow.turbulence.restart()
 

@@ -270,6 +270,12 @@ class RANSSolver:
         self._bcs_W[1] = fem.dirichletbc(PETSc.ScalarType(np.log(self.omega_inf)), inflow,
                                          self.S1)
 
+    def reset_factorisations(self) -> None:
+        """Forget the LU factorisations of the k and W solves (see the flow's)."""
+        for ksp, A in ((self._ksp_k, self._Ak), (self._ksp_w, self._Aw)):
+            ksp.reset()
+            ksp.setOperators(A)
+
     def _ksp(self, A, prefix):
         ksp = PETSc.KSP().create(self.mesh.comm)
         ksp.setOptionsPrefix(prefix)
@@ -354,7 +360,10 @@ class RANSSolver:
             raise ConvergenceError("rans: k or ln(omega) is not finite")
 
     def _solve(self, ksp, b, x, what):
-        ksp.solve(b, x)
+        try:
+            ksp.solve(b, x)
+        except PETSc.Error as exc:
+            raise ConvergenceError(f"rans: linear solve of {what} failed ({exc})") from exc
         if ksp.getConvergedReason() < 0:
             raise ConvergenceError(f"rans: linear solve of {what} failed "
                                    f"(KSP reason {ksp.getConvergedReason()})")

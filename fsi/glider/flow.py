@@ -215,6 +215,7 @@ class GliderFlow:
         w[:] = 0.0
         w[self.flow._V_to_W[0::3]] = self.case.speed_m_s
         self.flow.w.x.scatter_forward()
+        self.flow.reset_factorisations()
         if self.flow.turbulence is not None:
             self.flow.turbulence.restart()
         self.started_from = None
