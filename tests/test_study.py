@@ -88,6 +88,7 @@ def test_progress_line_on_a_terminal_and_plain_lines_elsewhere():
     ("soft_inflations_mL = [0.0, 150.0]", "study.soft_inflations_mL"),
     ('stages = ["solid", "wind"]', "study.stages"),
     ('preset = "huge"', "study.preset"),
+    ("wing_max_flow_iterations = 0", "study.wing_max_flow_iterations"),
 ])
 def test_bad_study_case_file_exit_2(tmp_path, capsys, table, message):
     case = tmp_path / "study.toml"

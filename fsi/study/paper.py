@@ -39,6 +39,7 @@ _COARSE = {
     "wing_inflations_mL": [0.0, 30.0, 60.0, 90.0, 120.0],
     "wing_model": "sst",
     "wing_nu_m2_s": 1.0e-6,
+    "wing_max_flow_iterations": 300,
     "glider_preset": "coarse",
     "glider_model": "laminar",
     "glider_speeds_m_s": [0.50, 0.26],
@@ -85,6 +86,8 @@ class PaperStudy:
         wing_inflations_mL: inflations of the 2D wing [mL], each in [0, 120].
         wing_model: sst | laminar.
         wing_nu_m2_s: kinematic viscosity of the 2D wing case [m^2/s] (water: 1e-6).
+        wing_max_flow_iterations: pseudo steps per 2D flow solve (coarse: 300; some points
+            that stop there only drift: an 800-step trial converged one after 616 steps).
         glider_preset: glider mesh preset tiny | coarse | default | fine.
         glider_model: laminar | sst.
         glider_speeds_m_s: speeds of the rigid validation glider [m/s] (paper: 0.50, 0.26).
@@ -106,6 +109,7 @@ class PaperStudy:
     wing_inflations_mL: list | None = None
     wing_model: str | None = None
     wing_nu_m2_s: float | None = None
+    wing_max_flow_iterations: int | None = None
     glider_preset: str | None = None
     glider_model: str | None = None
     glider_speeds_m_s: list | None = None
@@ -146,6 +150,8 @@ class PaperStudy:
                                    "volumes in [0, 120] mL"),
             "wing_model": (self.wing_model in ("sst", "laminar"), "sst|laminar"),
             "wing_nu_m2_s": (0 < self.wing_nu_m2_s < 1, "(0, 1) m^2/s"),
+            "wing_max_flow_iterations": (isinstance(self.wing_max_flow_iterations, int)
+                                         and self.wing_max_flow_iterations >= 1, ">= 1"),
             "glider_preset": (self.glider_preset in MESH_PRESETS, "|".join(MESH_PRESETS)),
             "glider_model": (self.glider_model in ("sst", "laminar"), "laminar|sst"),
             "glider_speeds_m_s": (floats(self.glider_speeds_m_s, 1e-3, 5),
@@ -216,7 +222,7 @@ def _wing_cases(study: PaperStudy, comm) -> list[Case]:
             parts = {"couple": CoupleCase(
                 speed_m_s=speed, nu_m2_s=study.wing_nu_m2_s, aoa_deg=[alpha],
                 inflation_mL=list(study.wing_inflations_mL), model=study.wing_model,
-                solid_mesh=study.solid_mesh),
+                solid_mesh=study.solid_mesh, max_flow_iterations=study.wing_max_flow_iterations),
                 "mesh": wing_mesh(study.wing_mesh), "coupling": default_coupling()}
 
             def run(directory: Path, force: bool, parts=parts) -> dict:
