@@ -124,7 +124,7 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
     flow = IncompressibleFlow(
         mesh, tags, nu, [Inlet(INLET, (U, 0.0)), Slip(SYMMETRY, 1), Wall(PLATE),
                          Slip(TOP, 1), Outlet(OUTLET)], settings, turbulence=rans)
-    flow.w.x.array[flow._V_to_W[0::2]] = U
+    flow.start_uniform((U, 0.0))
     x_cf = np.linspace(0.05, 1.95, 39)
     skin_friction = SkinFriction(flow, U)
     report = flow.solve_steady(monitor=lambda: skin_friction(np.array([ref["cf_x"]]))[0],

@@ -659,6 +659,20 @@ class IncompressibleFlow:
             return int(PETSc.KSP.ConvergedReason.DIVERGED_PC_FAILED)
         return self.ksp.getConvergedReason()
 
+    def start_uniform(self, velocity) -> None:
+        """The cold start: uniform ``velocity`` (one value per component), zero pressure.
+
+        Also fresh LU solvers and the turbulence model (if any) back at its start.
+        """
+        w = self.w.x.array
+        w[:] = 0.0
+        for c, value in enumerate(velocity):
+            w[self._V_to_W[c::self.gdim]] = value
+        self.w.x.scatter_forward()
+        self.reset_factorisations()
+        if self.turbulence is not None:
+            self.turbulence.restart()
+
     def reset_factorisations(self) -> None:
         """Forget the LU factorisations (of the flow and the turbulence model).
 
@@ -698,7 +712,7 @@ class IncompressibleFlow:
         r0 = None
         history = []
         saved = self.w.x.array.copy()
-        lagged = 0  # chord steps since the last Jacobian
+        lagged = 0  # steps since the last factorisation
         for it in range(1, s.steady_max_it + 1):
             self.w_n.x.array[:] = self.w.x.array
             self._inv_cfl.value = 0.0 if math.isinf(cfl) else 1.0 / cfl

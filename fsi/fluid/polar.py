@@ -197,15 +197,8 @@ class SectionFlow:
         self.cl = 0.0
         self.at_freestream = True  # until the next solve
         a = math.radians(self.alpha)
-        w = self.flow.w.x.array
-        w[:] = 0.0
-        w[self.flow._V_to_W[0::2]] = self.case.speed * math.cos(a)
-        w[self.flow._V_to_W[1::2]] = self.case.speed * math.sin(a)
-        self.flow.w.x.scatter_forward()
         self.flow.update_boundary_values()
-        self.flow.reset_factorisations()
-        if self.flow.turbulence is not None:
-            self.flow.turbulence.restart()
+        self.flow.start_uniform((self.case.speed * math.cos(a), self.case.speed * math.sin(a)))
 
     def _freestream(self, x):
         """Freestream plus the point vortex of the current lift (Kutta-Joukowski).

@@ -211,13 +211,7 @@ class GliderFlow:
 
     def restart_from_freestream(self) -> None:
         """Uniform flow (U, 0, 0), zero pressure (and SST at its start): the cold start."""
-        w = self.flow.w.x.array
-        w[:] = 0.0
-        w[self.flow._V_to_W[0::3]] = self.case.speed_m_s
-        self.flow.w.x.scatter_forward()
-        self.flow.reset_factorisations()
-        if self.flow.turbulence is not None:
-            self.flow.turbulence.restart()
+        self.flow.start_uniform((self.case.speed_m_s, 0.0, 0.0))
         self.started_from = None
 
     def start_from(self, previous: "GliderFlow") -> None:
