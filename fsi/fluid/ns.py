@@ -685,6 +685,22 @@ class IncompressibleFlow:
         if self.turbulence is not None:
             self.turbulence.reset_factorisations()
 
+    def destroy(self) -> None:
+        """Free the PETSc matrices, vectors and LU factors now (collective; the flow is unusable
+        afterwards).
+
+        Under MPI, petsc4py does not destroy a parallel object that Python's garbage collector
+        frees: it queues it until a collective ``PETSc.garbage_cleanup`` on its communicator.
+        A glider polar that dropped one 3D flow per angle grew by about 1.4 GB per angle
+        (coarse preset, 2 ranks) until it was killed at 21.5 GB; dolfinx recommends calling
+        ``destroy()`` on the PETSc objects one creates.
+        """
+        for obj in (self.ksp, self.A, self.b, self._b_raw, self.dw):
+            obj.destroy()
+        self._force_cache = {}
+        if self.turbulence is not None:
+            self.turbulence.destroy()
+
     def _check_finite(self, value, where):
         if not np.isfinite(value):
             raise ConvergenceError(f"flow: residual is not finite at {where}")

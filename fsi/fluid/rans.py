@@ -276,6 +276,12 @@ class RANSSolver:
             ksp.reset()
             ksp.setOperators(A)
 
+    def destroy(self) -> None:
+        """Free the PETSc matrices, vectors and LU factors now (collective; see the flow's)."""
+        for obj in (self._ksp_k, self._ksp_w, self._Ak, self._Aw, self._bk, self._bw,
+                    self._dW):
+            obj.destroy()
+
     def _ksp(self, A, prefix):
         ksp = PETSc.KSP().create(self.mesh.comm)
         ksp.setOptionsPrefix(prefix)

@@ -209,6 +209,11 @@ class GliderFlow:
     def num_cells(self) -> int:
         return self.mesh.topology.index_map(3).size_global
 
+    def destroy(self) -> None:
+        """Free the flow's PETSc solvers and matrices now (collective); the mesh and fields
+        stay readable, so a destroyed flow can still start a neighbour angle."""
+        self.flow.destroy()
+
     def restart_from_freestream(self) -> None:
         """Uniform flow (U, 0, 0), zero pressure (and SST at its start): the cold start."""
         self.flow.start_uniform((self.case.speed_m_s, 0.0, 0.0))

@@ -112,12 +112,13 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             flow.write_fields(out / "fields" / f"alpha_{alpha:+.1f}.bp")
         write_json(path, {"hash": digest, "row": row, "history": flow.history,
                           "mesh": flow.mesh_info}, comm)
+        flow.destroy()  # its LU factors now; a warm start needs only its mesh and fields
         if case.warm_start and row["converged"]:
             last[side] = flow
             if alpha == 0:
                 last[False] = flow
         del flow
-        gc.collect()  # PETSc objects in reference cycles: free what no side keeps
+        gc.collect()  # the meshes that no side keeps
         _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
                        comm)
     result = [rows[a] for a in sorted(rows)]

@@ -142,8 +142,10 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
     right = deformed_section(volume_mL, run.solid_mesh, cache=sections, comm=comm)
     left = deformed_section(-volume_mL, run.solid_mesh, cache=sections, comm=comm)
     glider = soft_glider().scaled(SOFT_SCALE)
-    row = GliderFlow(GliderModel(glider, 0.0, sections=(right, left), half=False),
-                     run.case(speed_m_s, half=False), comm).solve()
+    flow = GliderFlow(GliderModel(glider, 0.0, sections=(right, left), half=False),
+                      run.case(speed_m_s, half=False), comm)
+    row = flow.solve()
+    flow.destroy()
     return {"delta_inflation_mL": volume_mL, **{k: row[k] for k in ROLL_KEYS}}
 
 
