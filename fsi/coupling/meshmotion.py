@@ -190,6 +190,12 @@ class MeshMotion:
         self.d.x.array[:] = d_array
         self._place(d_array)
 
+    def destroy(self) -> None:
+        """Free the PETSc matrices and the LU factor now (collective; see
+        :meth:`fsi.fluid.ns.IncompressibleFlow.destroy`)."""
+        for obj in (self.ksp, self.A, self._A_free, self.b):
+            obj.destroy()
+
     def _max_wall(self) -> float:
         bs = self.gdim
         w = self.wall.x.array.reshape(-1, bs)

@@ -166,6 +166,11 @@ class SoftWingFSI:
         self.wing = None
         self.driver = None
 
+    def destroy(self) -> None:
+        """Free the flow's and the mesh motion's PETSc solvers now (collective)."""
+        self.flow.flow.destroy()
+        self.motion.destroy()
+
     def new_structure(self) -> None:
         """A fresh, undeformed wing structure (for a new angle of attack)."""
         self.wing = SoftWingSolid(
@@ -277,6 +282,7 @@ def run_couple(parts: dict, out, comm=MPI.COMM_WORLD) -> list[dict]:
                "coupling": asdict(coupling), "fluid_dofs": problem.flow.flow.num_dofs(),
                "solid_dofs": problem.wing.solid.num_dofs, "mpi_ranks": comm.size,
                "total_time_s": time.perf_counter() - t0}
+    problem.destroy()
     write_json(out / "couple.json", summary, comm)
     _write_table(out, records, parts, comm)
     if comm.rank == 0:

@@ -327,6 +327,7 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
         "reynolds": case.Re, "model": case.model, "case": asdict(case),
         "mesh": asdict(mesh_opts or AirfoilMesh()), "first_cell_m": section.first_cell_m,
         "total_time_s": time.perf_counter() - t0}, comm)
+    section.flow.destroy()
     if comm.rank == 0:
         _plot(out / "polar.png", rows, case)
     return rows
