@@ -191,8 +191,10 @@ class MeshMotion:
         self._place(d_array)
 
     def destroy(self) -> None:
-        """Free the PETSc matrices and the LU factor now (collective; see
-        :meth:`fsi.fluid.ns.IncompressibleFlow.destroy`)."""
+        """Free the PETSc matrices and the LU factor now (collective).
+
+        See :meth:`fsi.fluid.ns.IncompressibleFlow.destroy`.
+        """
         for obj in (self.ksp, self.A, self._A_free, self.b):
             obj.destroy()
 

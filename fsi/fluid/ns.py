@@ -686,8 +686,9 @@ class IncompressibleFlow:
             self.turbulence.reset_factorisations()
 
     def destroy(self) -> None:
-        """Free the PETSc matrices, vectors and LU factors now (collective; the flow is unusable
-        afterwards).
+        """Free the PETSc matrices, vectors and LU factors now (collective).
+
+        The flow cannot be solved afterwards; its mesh and fields stay readable.
 
         Under MPI, petsc4py does not destroy a parallel object that Python's garbage collector
         frees: it queues it until a collective ``PETSc.garbage_cleanup`` on its communicator.

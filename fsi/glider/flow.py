@@ -210,8 +210,10 @@ class GliderFlow:
         return self.mesh.topology.index_map(3).size_global
 
     def destroy(self) -> None:
-        """Free the flow's PETSc solvers and matrices now (collective); the mesh and fields
-        stay readable, so a destroyed flow can still start a neighbour angle."""
+        """Free the flow's PETSc solvers and matrices now (collective).
+
+        The mesh and fields stay readable: a destroyed flow can still start a neighbour angle.
+        """
         self.flow.destroy()
 
     def restart_from_freestream(self) -> None:
