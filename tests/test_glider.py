@@ -205,6 +205,22 @@ def test_warm_start_from_the_turned_neighbour_gives_the_same_flow(tmp_path):
             assert abs(warm[key] - cold[key]) < 1e-4 * max(abs(cold[key]), 0.01), key
 
 
+def test_a_resumed_polar_starts_from_the_saved_neighbour(tmp_path):
+    """An interrupted polar resumes with the warm start an uninterrupted one had in memory:
+    the converged neighbour's flow read back from its point's start file (another mesh
+    object, the same nodes and values) gives the same iterations and coefficients."""
+    whole = run_glider_polar(_tiny_case(aoa_deg=[0.0, 2.0]), tmp_path / "whole",
+                             comm=MPI.COMM_SELF, fields=False)
+    run_glider_polar(_tiny_case(aoa_deg=[0.0]), tmp_path / "resumed", comm=MPI.COMM_SELF,
+                     fields=False)
+    resumed = run_glider_polar(_tiny_case(aoa_deg=[0.0, 2.0]), tmp_path / "resumed",
+                               comm=MPI.COMM_SELF, fields=False)
+    assert whole[1]["start_alpha_deg"] == resumed[1]["start_alpha_deg"] == 0.0
+    assert resumed[1]["iterations"] == whole[1]["iterations"]
+    for key in ("CL", "CD", "CM_pitch"):
+        assert resumed[1][key] == pytest.approx(whole[1][key], rel=1e-8, abs=1e-12), key
+
+
 def test_start_from_leaves_the_neighbour_as_it_was():
     """The 0 deg flow starts both +2 and -2 deg: start_from turns its mesh only while it
     interpolates, and the turned flow matches the neighbour's freestream far away."""

@@ -81,6 +81,11 @@ class FlowSettings:
             first one stops as diverging (ConvergenceError) instead of running on to its
             iteration limit; 0 (default) stops only on a non-finite residual (a warm start has
             a tiny first residual that later transients may exceed many times over).
+        reject_rise: 0 (default) or > 1: a pseudo step after which the residual is more than
+            this many times the lowest residual of the solve so far is undone and taken again
+            from the state before it with a quarter of its CFL number (not below
+            ``cfl_initial``) and a new factorisation; the CFL number then grows again. At most
+            ``MAX_REJECTIONS`` per solve; each counts against ``steady_max_it``.
         steady_rtol: steady convergence when the residual fell by this factor.
         steady_atol: or when its norm is below this.
         steady_max_it: pseudo time steps of a steady solve.
@@ -113,6 +118,7 @@ class FlowSettings:
     cfl_growth: float = 1.5
     cfl_max: float = math.inf
     divergence_factor: float = 0.0
+    reject_rise: float = 0.0
     steady_rtol: float = 1e-9
     steady_atol: float = 1e-12
     steady_max_it: int = 200
@@ -136,6 +142,7 @@ class FlowSettings:
             "cfl_max": (self.cfl_max >= self.cfl_initial, ">= cfl_initial"),
             "divergence_factor": (self.divergence_factor == 0 or self.divergence_factor > 1,
                                   "0 (off) or > 1"),
+            "reject_rise": (self.reject_rise == 0 or self.reject_rise > 1, "0 (off) or > 1"),
             "steady_rtol": (0 < self.steady_rtol < 1, "(0, 1)"),
             "steady_max_it": (self.steady_max_it >= 1, ">= 1"),
             "newton_rtol": (0 < self.newton_rtol < 1, "(0, 1)"),
@@ -728,12 +735,26 @@ class IncompressibleFlow:
         cfl = s.cfl_initial
         r0 = None
         history = []
-        saved = self.w.x.array.copy()
+        saved = self.snapshot()
         lagged = 0  # steps since the last factorisation
+        rejected = 0
         for it in range(1, s.steady_max_it + 1):
             self.w_n.x.array[:] = self.w.x.array
             self._inv_cfl.value = 0.0 if math.isinf(cfl) else 1.0 / cfl
             r = self._residual()
+            lowest = min((h["residual"] for h in history), default=math.inf)
+            if s.reject_rise and rejected < MAX_REJECTIONS and np.isfinite(lowest) and \
+                    not (r <= s.reject_rise * lowest):  # also a non-finite residual
+                rejected += 1
+                last_cfl = history[-1]["cfl"]
+                cfl = max(last_cfl / 4.0, s.cfl_initial)
+                log.info("flow pseudo step %d rejected: |R| = %.3e, %.3g times the lowest; "
+                         "again from the step before with CFL %.3g (was %.3g)", it, r,
+                         r / lowest, cfl, last_cfl)
+                self.restore(saved)
+                self._inv_cfl.value = 1.0 / cfl
+                r = self._residual()
+                lagged = s.jacobian_lag  # the next step factorises
             try:
                 self._check_finite(r, f"pseudo step {it}")
                 if r0 is not None and s.divergence_factor > 0 and \
@@ -741,7 +762,7 @@ class IncompressibleFlow:
                     raise ConvergenceError(f"flow: the residual grew from {r0:.3e} to "
                                            f"{r:.3e} (diverging) at pseudo step {it}")
             except ConvergenceError:
-                self.w.x.array[:] = saved
+                self.restore(saved)
                 raise
             # the residual of the steady equations (pseudo term vanishes at u = u^n)
             r0 = r if r0 is None else r0
@@ -765,21 +786,22 @@ class IncompressibleFlow:
                 converged = converged or bool(np.all(change < monitor_tol))
             if converged and it > 1:
                 break
-            saved = self.w.x.array.copy()
+            saved = self.snapshot()
             fresh = it == 1 or lagged + 1 >= s.jacobian_lag
             try:
                 lagged = 0 if self._newton_update(factorise=fresh) else lagged + 1
                 if self.turbulence is not None:
                     self.turbulence.step(self, cfl)
             except ConvergenceError as exc:
-                self.w.x.array[:] = saved
+                self.restore(saved)
                 raise ConvergenceError(f"{exc} at pseudo step {it}") from exc
             cfl = min(cfl * s.cfl_growth, s.cfl_max)
         else:
             converged = False
         wall = time.perf_counter() - t0
-        log.info("flow steady: %s after %d iterations, |R| = %.3e (%.1f s)",
-                 "converged" if converged else "NOT converged", it, r, wall)
+        log.info("flow steady: %s after %d iterations, |R| = %.3e (%.1f s%s)",
+                 "converged" if converged else "NOT converged", it, r, wall,
+                 f", {rejected} steps rejected" if rejected else "")
         return StepReport(converged, it, r, wall, history)
 
     def _set_time_scheme(self, steady: bool, dt: float = 0.0, bdf2: bool = False):
@@ -998,6 +1020,9 @@ class IncompressibleFlow:
     def restore_state(self):
         self.restore(self._saved)
 
+
+MAX_REJECTIONS = 20
+"""Pseudo steps a steady solve may reject (``FlowSettings.reject_rise``)."""
 
 RETRY_CFL_FACTOR = 10.0
 """A diverged steady solve is retried once with the CFL cap divided by this."""

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from dolfinx import fem
 from mpi4py import MPI
 
 from fsi.errors import ConvergenceError, check_ranges
@@ -231,8 +232,6 @@ class GliderFlow:
         as it was (a 0 deg flow starts both the +2 and the -2 deg angles). Turbulence (SST)
         starts as from uniform flow.
         """
-        from dolfinx import fem
-
         da = math.radians(self.model.alpha_deg - previous.model.alpha_deg)
         c, s = math.cos(da), math.sin(da)
         R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -368,6 +367,114 @@ class GliderFlow:
         from fsi.results import write_vtx
 
         write_vtx(Path(path), [self.flow.velocity(), self.flow.pressure()])
+
+
+# -- warm starts kept on disk ----------------------------------------------------------------
+#
+# A polar starts each angle from its neighbour's converged flow. An interrupted polar that
+# resumes has no neighbour in memory, and from uniform flow some angles diverge that converge
+# from their neighbour (coarse, 0.26 m/s after a restart: +-6 deg). So each converged angle
+# also writes its P1 mesh, velocity and pressure (rank 0, numbered by global P1 node), and a
+# resumed polar starts from that file as the uninterrupted one would have from memory.
+
+
+def _at_nodes(space, f, geo: np.ndarray, n_nodes: int) -> np.ndarray:
+    """Values of the P1 function ``f`` at the local geometry nodes.
+
+    P1 dofs and geometry nodes follow the same reference vertex order in each cell.
+    """
+    bs = space.dofmap.index_map_bs
+    out = np.empty((n_nodes, bs))
+    out[geo.ravel()] = f.x.array.reshape(-1, bs)[space.dofmap.list.ravel()]
+    return out
+
+
+def save_start(flow: GliderFlow, path: Path) -> None:
+    """Write the flow of ``flow`` as a warm start file ``path`` (.npz, collective).
+
+    Nodes are numbered by their mesh-input (gmsh) index, so the file does not depend on the
+    partition.
+    """
+    mesh = flow.mesh
+    geo = mesh.geometry.dofmaps[0]
+    n_nodes = mesh.geometry.x.shape[0]
+    n_owned = mesh.geometry.index_map().size_local
+    ids = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
+    u = _at_nodes(flow.flow.V, flow.flow.velocity(), geo, n_nodes)
+    p = _at_nodes(flow.flow.Q, flow.flow.pressure(), geo, n_nodes)[:, 0]
+    n_cells = mesh.topology.index_map(3).size_local
+    local = {"id": ids[:n_owned], "x": mesh.geometry.x[:n_owned], "u": u[:n_owned],
+             "p": p[:n_owned], "cells": ids[geo[:n_cells]]}
+    parts = flow.comm.gather(local, root=0)
+    if flow.comm.rank == 0:
+        node = np.concatenate([q["id"] for q in parts])
+        order = np.argsort(node)
+        data = {k: np.concatenate([q[k] for q in parts])[order] for k in ("x", "u", "p")}
+        data["cells"] = np.searchsorted(node[order], np.concatenate([q["cells"] for q in parts]))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez(tmp, alpha_deg=flow.model.alpha_deg, moment_ref=flow.model.glider.moment_ref,
+                 **data)
+        tmp.replace(path)
+    flow.comm.barrier()
+
+
+@dataclass
+class _SavedModel:
+    alpha_deg: float
+    glider: object
+
+
+class SavedStart:
+    """A warm start read back from :func:`save_start`: what :meth:`GliderFlow.start_from` needs.
+
+    ``flow`` has the P1 mesh (``mesh``, ``V``, ``Q``, ``velocity()``, ``pressure()``) and
+    ``model`` the angle and the moment reference point.
+    """
+
+    def __init__(self, path: Path, comm=MPI.COMM_WORLD):
+        import basix.ufl
+        import dolfinx
+        import ufl
+
+        data = np.load(path) if comm.rank == 0 else None
+        x = data["x"] if data is not None else np.zeros((0, 3))
+        cells = data["cells"] if data is not None else np.zeros((0, 4), dtype=np.int64)
+        info = comm.bcast((float(data["alpha_deg"]), data["moment_ref"].tolist())
+                          if data is not None else None, root=0)
+        element = basix.ufl.element("Lagrange", "tetrahedron", 1, shape=(3,))
+        mesh = dolfinx.mesh.create_mesh(comm, cells.astype(np.int64), ufl.Mesh(element), x)
+        self.mesh = mesh
+        self.V = fem.functionspace(mesh, ("Lagrange", 1, (3,)))
+        self.Q = fem.functionspace(mesh, ("Lagrange", 1))
+        # the file index of each local geometry node; P1 dofs and geometry nodes follow the
+        # same reference vertex order in each cell
+        wanted = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
+        u_all = comm.bcast(data["u"] if data is not None else None, root=0)
+        p_all = comm.bcast(data["p"] if data is not None else None, root=0)
+        self._u, self._p = fem.Function(self.V), fem.Function(self.Q)
+        geo = mesh.geometry.dofmaps[0]
+        for space, f, values in ((self.V, self._u, u_all), (self.Q, self._p, p_all)):
+            bs = space.dofmap.index_map_bs
+            arr = f.x.array.reshape(-1, bs)
+            arr[space.dofmap.list.ravel()] = values[wanted[geo.ravel()]].reshape(-1, bs)
+        self.flow = self
+        self.model = _SavedModel(info[0], _Pivot(np.array(info[1])))
+
+    def velocity(self) -> fem.Function:
+        u = fem.Function(self.V)
+        u.x.array[:] = self._u.x.array
+        return u
+
+    def pressure(self) -> fem.Function:
+        p = fem.Function(self.Q)
+        p.x.array[:] = self._p.x.array
+        return p
+
+
+@dataclass
+class _Pivot:
+    moment_ref: np.ndarray
 
 
 def peak_memory_mb(comm) -> float:

@@ -20,7 +20,15 @@ import numpy as np
 from mpi4py import MPI
 
 import fsi
-from fsi.glider.flow import COLUMNS, GliderCase, GliderFlow, resolved_scale, reynolds
+from fsi.glider.flow import (
+    COLUMNS,
+    GliderCase,
+    GliderFlow,
+    SavedStart,
+    resolved_scale,
+    reynolds,
+    save_start,
+)
 from fsi.glider.geometry import GliderDomain, GliderGeometry, GliderMesh, GliderModel, mesh_preset
 from fsi.results import write_csv, write_json
 
@@ -42,6 +50,11 @@ def case_hash(glider: GliderGeometry, domain: GliderDomain, mesh: GliderMesh,
 
 def _point_path(out: Path, alpha: float) -> Path:
     return out / "points" / f"alpha_{alpha:+07.3f}.json"
+
+
+def _start_path(point: Path) -> Path:
+    """The warm start file written beside a converged point (:func:`save_start`)."""
+    return point.with_suffix(".start.npz")
 
 
 def _load_point(path: Path, digest: str) -> dict | None:
@@ -89,13 +102,19 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             rows[alpha] = point["row"]
             log.info("angle %d of %d: alpha %+.1f deg done before (%s)", i, len(angles), alpha,
                      path.name)
+            if case.warm_start and _start_path(path).exists():
+                # read only if a later angle needs it (as the flow an uninterrupted run kept)
+                last[alpha >= 0] = _start_path(path)
+                if alpha == 0:
+                    last[False] = last[True]
             continue
         log.info("angle %d of %d: alpha %+.1f deg", i, len(angles), alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
         side = alpha >= 0
         if case.warm_start and side in last:
-            flow.start_from(last.pop(side))
+            start = last.pop(side)
+            flow.start_from(SavedStart(start, comm) if isinstance(start, Path) else start)
         row = flow.solve()
         if row["iterations"] < 0 and flow.started_from is not None:
             # the turned neighbour can be a worse start than uniform flow (coarse, 0.50 m/s:
@@ -114,6 +133,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
                           "mesh": flow.mesh_info}, comm)
         flow.destroy()  # its LU factors now; a warm start needs only its mesh and fields
         if case.warm_start and row["converged"]:
+            save_start(flow, _start_path(path))
             last[side] = flow
             if alpha == 0:
                 last[False] = flow
