@@ -14,7 +14,7 @@ import fsi  # noqa: F401  (dolfinx_solver first)
 from fsi.errors import ParameterError
 from fsi.fluid.benchmarks import manufactured
 from fsi.fluid.walldistance import distance_to_triangles, wall_distance
-from fsi.glider.flow import GliderCase, GliderFlow, resolved_scale
+from fsi.glider.flow import REJECT_RISE, GliderCase, GliderFlow, resolved_scale
 from fsi.glider.geometry import (
     HULL,
     INLET,
@@ -219,6 +219,33 @@ def test_a_resumed_polar_starts_from_the_saved_neighbour(tmp_path):
     assert resumed[1]["iterations"] == whole[1]["iterations"]
     for key in ("CL", "CD", "CM_pitch"):
         assert resumed[1][key] == pytest.approx(whole[1][key], rel=1e-8, abs=1e-12), key
+
+
+def test_a_diverged_angle_is_restarted_from_uniform_flow_then_with_step_rejection(
+        monkeypatch):
+    """solve_with_restarts: a warm start that diverges is solved again from uniform flow,
+    and if that diverges too, from uniform flow with step rejection; the wall time counts
+    every attempt and the mesh once."""
+    case = _tiny_case()
+    flows = {a: GliderFlow(GliderModel(GliderGeometry(), a), case, MPI.COMM_SELF)
+             for a in (0.0, 2.0)}
+    flow = flows[2.0]
+    flow.start_from(flows[0.0])
+    seen = []
+
+    def solve(self):
+        seen.append((self.started_from, self.flow.settings.reject_rise))
+        diverged = len(seen) < 3
+        return {"iterations": -1 if diverged else 7, "converged": not diverged,
+                "wall_time_s": self.setup_time_s + 10.0 * len(seen)}
+
+    monkeypatch.setattr(GliderFlow, "solve", solve)
+    row = flow.solve_with_restarts()
+    assert seen == [(0.0, 0.0), (None, 0.0), (None, REJECT_RISE)]
+    assert row["restarts"] == ["uniform flow", "uniform flow with step rejection"]
+    assert row["warm_start_diverged_from_deg"] == 0.0
+    assert row["wall_time_s"] == pytest.approx(flow.setup_time_s + 60.0)
+    assert flow.flow.settings.reject_rise == 0.0  # the flow's own settings are kept
 
 
 def test_start_from_leaves_the_neighbour_as_it_was():

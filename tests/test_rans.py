@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fsi.errors import ParameterError
+from fsi.errors import ConvergenceError, ParameterError
 from fsi.fluid.flatplate import PlateMesh, flat_plate
 from fsi.fluid.sst import Freestream, SSTConstants
 
@@ -42,16 +42,33 @@ def test_constants_are_tmr_sst_2003():
                                      - c.sigma_w1 * c.kappa**2 / np.sqrt(c.beta_star), abs=3e-3)
 
 
-def test_reused_jacobian_reaches_the_same_flat_plate_solution():
-    """A factorisation every 6th pseudo step (GMRES on the current Jacobian in between,
-    preconditioned by the old LU) converges like Newton and to Newton's cf(x).
+SMALL_PLATE = PlateMesh(nx_plate=24, nx_up=8, ny=32, y1_m=5e-6)
 
-    On this mesh chord steps (the old Jacobian itself) diverged at pseudo step 33.
-    """
-    opts = PlateMesh(nx_plate=24, nx_up=8, ny=32, y1_m=5e-6)
-    newton = flat_plate(opts, comm=MPI.COMM_SELF, jacobian_lag=1)
-    lagged = flat_plate(opts, comm=MPI.COMM_SELF, jacobian_lag=6)
-    assert newton["converged"] and lagged["converged"]
-    assert abs(lagged["iterations"] - newton["iterations"]) <= 2
-    assert lagged["cf"] == pytest.approx(newton["cf"], rel=1e-4)
-    assert np.allclose(lagged["profile"]["cf"], newton["profile"]["cf"], rtol=1e-3)
+
+@pytest.fixture(scope="module")
+def newton_plate():
+    """The small SST flat plate solved by Newton (a new Jacobian every pseudo step)."""
+    return flat_plate(SMALL_PLATE, comm=MPI.COMM_SELF, jacobian_lag=1)
+
+
+def test_reused_jacobian_reaches_the_same_flat_plate_solution(newton_plate):
+    """A factorisation every 6th pseudo step (GMRES on the current Jacobian in between,
+    preconditioned by the old LU) converges like Newton and to Newton's cf(x)."""
+    lagged = flat_plate(SMALL_PLATE, comm=MPI.COMM_SELF, jacobian_lag=6)
+    assert newton_plate["converged"] and lagged["converged"]
+    assert abs(lagged["iterations"] - newton_plate["iterations"]) <= 2
+    assert lagged["cf"] == pytest.approx(newton_plate["cf"], rel=1e-4)
+    assert np.allclose(lagged["profile"]["cf"], newton_plate["profile"]["cf"], rtol=1e-3)
+
+
+def test_step_rejection_rescues_a_diverging_chord_iteration(newton_plate):
+    """Chord steps (the Jacobian of every 6th step itself) blow up on this plate at pseudo
+    step 33; rejecting the steps whose residual rose tenfold over the lowest (retaken at a
+    quarter of the CFL with a new factorisation) converges to Newton's cf(x)."""
+    with pytest.raises(ConvergenceError, match="pseudo step"):
+        flat_plate(SMALL_PLATE, comm=MPI.COMM_SELF, lagged_step="chord")
+    rescued = flat_plate(SMALL_PLATE, comm=MPI.COMM_SELF, lagged_step="chord",
+                         reject_rise=10.0)
+    assert rescued["converged"]
+    assert rescued["cf"] == pytest.approx(newton_plate["cf"], rel=1e-4)
+    assert np.allclose(rescued["profile"]["cf"], newton_plate["profile"]["cf"], rtol=1e-3)

@@ -98,7 +98,7 @@ def plate_mesh(opts: PlateMesh, comm=MPI.COMM_WORLD):
 
 def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.COMM_WORLD,
                max_it: int = 400, rans_settings: RANSSettings | None = None,
-               jacobian_lag: int = 6) -> dict:
+               jacobian_lag: int = 6, **flow_settings) -> dict:
     """Steady SST flat plate; cf(x) along the plate and cf at TMR's station x = 0.97.
 
     Args:
@@ -108,6 +108,7 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
         max_it: pseudo time steps.
         rans_settings: settings of the k and omega solves.
         jacobian_lag: pseudo steps per Jacobian (:class:`FlowSettings`; the airfoil's 6).
+        flow_settings: further :class:`FlowSettings` fields (e.g. ``lagged_step``).
     """
     ref = benchmarks()["nasa_tmr"]["flat_plate_zpg"]
     opts = opts or PlateMesh()
@@ -120,7 +121,7 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
     settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
                             grad_div=BOUNDARY_LAYER_GRAD_DIV,
                             lag_tau=True, steady_rtol=1e-8, steady_max_it=max_it,
-                            jacobian_lag=jacobian_lag)
+                            jacobian_lag=jacobian_lag, **flow_settings)
     flow = IncompressibleFlow(
         mesh, tags, nu, [Inlet(INLET, (U, 0.0)), Slip(SYMMETRY, 1), Wall(PLATE),
                          Slip(TOP, 1), Outlet(OUTLET)], settings, turbulence=rans)

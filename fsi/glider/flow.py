@@ -28,7 +28,7 @@ by symmetry.
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -135,6 +135,11 @@ class GliderCase:
             "cl_tol": (self.cl_tol > 0, "> 0"),
         })
         mesh_preset(self.preset)
+
+
+REJECT_RISE = 10.0
+"""The last restart of a diverged angle rejects pseudo steps whose residual rose above this
+factor of the lowest (:meth:`GliderFlow.solve_with_restarts`)."""
 
 
 def resolved_scale(case: GliderCase) -> float:
@@ -328,6 +333,49 @@ class GliderFlow:
     def _monitor(self) -> np.ndarray:
         co = self.coefficients()
         return np.array([co["CL"], co["CD"]])
+
+    def solve_with_restarts(self) -> dict:
+        """:meth:`solve`, and where it diverges, solve again from uniform flow.
+
+        The restarts, each only if the one before diverged:
+
+        1. from the start set (a neighbour's flow, or uniform flow);
+        2. from uniform flow, if 1 started from a neighbour (coarse, 0.50 m/s: 8 deg diverged
+           from the 6 deg flow and converged from uniform flow in 73 steps);
+        3. from uniform flow with step rejection (``FlowSettings.reject_rise`` =
+           ``REJECT_RISE``; coarse, 0.26 m/s: +6 deg diverged from uniform flow at pseudo step
+           47 and converged with rejection in 80 steps, 2 of them rejected, to the C_L and
+           C_D of the 0.50 m/s polar's warm start to 4 digits).
+
+        A point that converges in an attempt is what the attempts before it would give, so a
+        result cached from before step 3 existed is still the result of this method. The
+        row's ``wall_time_s`` counts every attempt; ``warm_start_diverged_from_deg`` and
+        ``restarts`` say which were made.
+        """
+        row = self.solve()
+        solving = row["wall_time_s"] - self.setup_time_s
+        failed_from, restarts = self.started_from, []
+        plain = self.flow.settings
+        for attempt, reject_rise in (("uniform flow", 0.0),
+                                     ("uniform flow with step rejection", REJECT_RISE)):
+            if row["iterations"] >= 0:
+                break
+            if not reject_rise and failed_from is None:
+                continue  # the first attempt already started from uniform flow
+            log.warning("alpha %+.1f deg diverged: again from %s", self.model.alpha_deg,
+                        attempt)
+            self.restart_from_freestream()
+            self.flow.settings = replace(plain, reject_rise=reject_rise)
+            row = self.solve()
+            solving += row["wall_time_s"] - self.setup_time_s
+            restarts.append(attempt)
+        self.flow.settings = plain
+        if restarts:
+            row["wall_time_s"] = solving + self.setup_time_s  # every attempt, one mesh
+            row["restarts"] = restarts
+            if failed_from is not None:
+                row["warm_start_diverged_from_deg"] = failed_from
+        return row
 
     def solve(self) -> dict:
         """Converge the steady flow; a diverging solve gives NaN coefficients, not an error."""

@@ -115,17 +115,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         if case.warm_start and side in last:
             start = last.pop(side)
             flow.start_from(SavedStart(start, comm) if isinstance(start, Path) else start)
-        row = flow.solve()
-        if row["iterations"] < 0 and flow.started_from is not None:
-            # the turned neighbour can be a worse start than uniform flow (coarse, 0.50 m/s:
-            # 8 deg diverged from the 6 deg flow and converged from uniform flow)
-            log.warning("alpha %+.1f deg diverged from the %+.1f deg flow: again from "
-                        "uniform flow", alpha, flow.started_from)
-            spent, failed_from = row["wall_time_s"], flow.started_from
-            flow.restart_from_freestream()
-            row = flow.solve()
-            row["wall_time_s"] += spent - flow.setup_time_s  # both attempts, one mesh
-            row["warm_start_diverged_from_deg"] = failed_from
+        row = flow.solve_with_restarts()
         rows[alpha] = row
         if fields and alpha == max(angles, key=abs):
             flow.write_fields(out / "fields" / f"alpha_{alpha:+.1f}.bp")

@@ -144,7 +144,7 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
     glider = soft_glider().scaled(SOFT_SCALE)
     flow = GliderFlow(GliderModel(glider, 0.0, sections=(right, left), half=False),
                       run.case(speed_m_s, half=False), comm)
-    row = flow.solve()
+    row = flow.solve_with_restarts()
     flow.destroy()
     return {"delta_inflation_mL": volume_mL, **{k: row[k] for k in ROLL_KEYS}}
 
