@@ -4,6 +4,8 @@ Each finished angle is written to ``DIR/points/alpha_<a>.json`` together with a 
 inputs that determine it (glider, domain, mesh, flow case without the angle list); a rerun
 skips converged angles whose point file carries the same hash, so an interrupted sweep resumes
 where it stopped, a changed case recomputes, and a point that did not converge is tried again.
+A converged angle also writes its flow (``alpha_<a>.start.npz``), from which a resumed polar
+starts the next angle on that side as an uninterrupted one starts it from memory.
 ``glider_polar.csv`` / ``.json`` / ``.png`` and the resolved ``case.toml`` are rewritten from all
 points of the current case after every angle.
 """
