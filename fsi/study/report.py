@@ -456,7 +456,8 @@ def write_report(out: str | Path, outcomes: list[Outcome], study, command: str,
               ("p", f"Preset {study.preset}; {len(outcomes)} cases ({_status_line(outcomes)}); "
                f"{sum(o.cached for o in outcomes)} taken from earlier runs; this run "
                f"{_hms(total_s)}, the cases' own wall times add up to "
-               f"{_hms(sum(o.wall_time_s for o in outcomes))}. The resolved study is "
+               f"{_hms(sum(_compute_time(o) for o in outcomes))} (a polar case interrupted and "
+               "resumed counts the wall times of all its points). The resolved study is "
                "case.toml.")]
     _solid_section(blocks, outcomes, paper, out, figs)
     _wing_section(blocks, outcomes, paper, figs)
@@ -465,12 +466,23 @@ def write_report(out: str | Path, outcomes: list[Outcome], study, command: str,
     _roll_section(blocks, outcomes, paper, figs)
     blocks.append(("h", 2, "Cases"))
     blocks.append(("table", ["case", "status", "wall time", "DOFs", "cells", "note"],
-                   [[o.name, o.status + (" (cached)" if o.cached else ""), _hms(o.wall_time_s),
+                   [[o.name, o.status + (" (cached)" if o.cached else ""), _hms(_compute_time(o)),
                      _size(o.summary, "num_dofs"), _size(o.summary, "num_cells"),
                      o.reason or _unconverged(o.summary)] for o in outcomes]))
     (out / "report.md").write_text(_md(blocks))
     (out / "report.html").write_text(_html(blocks, out, "fsi paper study"))
     return [out / "report.md", out / "report.html"]
+
+
+def _compute_time(o: Outcome) -> float:
+    """Wall time of a case [s]: that of the run that finished it, or more if larger.
+
+    A polar that resumed after an interruption counts the sum of its points' own wall times
+    (each angle's mesh and solves).
+    """
+    rows = o.summary.get("rows") or []
+    points = sum(r.get("wall_time_s", 0.0) for r in rows if isinstance(r, dict))
+    return max(o.wall_time_s, points)
 
 
 def _unconverged(summary: dict) -> str:
