@@ -104,11 +104,14 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             rows[alpha] = point["row"]
             log.info("angle %d of %d: alpha %+.1f deg done before (%s)", i, len(angles), alpha,
                      path.name)
-            if case.warm_start and _start_path(path).exists():
-                # read only if a later angle needs it (as the flow an uninterrupted run kept)
-                last[alpha >= 0] = _start_path(path)
-                if alpha == 0:
-                    last[False] = last[True]
+            if case.warm_start:
+                # read only if a later angle needs it (the flow an uninterrupted run kept); a
+                # point cached without one leaves uniform flow, not an older neighbour's
+                start = _start_path(path) if _start_path(path).exists() else None
+                for side in ((True, False) if alpha == 0 else (alpha >= 0,)):
+                    last.pop(side, None)
+                    if start is not None:
+                        last[side] = start
             continue
         log.info("angle %d of %d: alpha %+.1f deg", i, len(angles), alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
