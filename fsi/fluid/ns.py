@@ -84,8 +84,12 @@ class FlowSettings:
         reject_rise: 0 (default) or > 1: a pseudo step after which the residual is more than
             this many times the lowest residual of the solve so far is undone and taken again
             from the state before it with a quarter of its CFL number (not below
-            ``cfl_initial``) and a new factorisation; the CFL number then grows again. At most
-            ``MAX_REJECTIONS`` per solve; each counts against ``steady_max_it``.
+            ``cfl_initial``) and a new factorisation; the CFL number then grows again. A step
+            taken at ``cfl_initial`` is kept whatever its residual; at most
+            ``MAX_REJECTIONS`` per solve, each counted against ``steady_max_it``. The history
+            (and so the monitor's window) holds each state once, and the monitor does not
+            count as converged until the CFL number is back at that of the rejected step
+            (small steps change the monitored values little).
         steady_rtol: steady convergence when the residual fell by this factor.
         steady_atol: or when its norm is below this.
         steady_max_it: pseudo time steps of a steady solve.
@@ -737,24 +741,29 @@ class IncompressibleFlow:
         history = []
         saved = self.snapshot()
         lagged = 0  # steps since the last factorisation
-        rejected = 0
+        rejected, monitor_from_cfl = 0, 0.0
         for it in range(1, s.steady_max_it + 1):
             self.w_n.x.array[:] = self.w.x.array
             self._inv_cfl.value = 0.0 if math.isinf(cfl) else 1.0 / cfl
             r = self._residual()
             lowest = min((h["residual"] for h in history), default=math.inf)
             if s.reject_rise and rejected < MAX_REJECTIONS and np.isfinite(lowest) and \
+                    history[-1]["cfl"] > s.cfl_initial and \
                     not (r <= s.reject_rise * lowest):  # also a non-finite residual
+                # a step at the smallest CFL number is kept: retaking it would give it again
                 rejected += 1
-                last_cfl = history[-1]["cfl"]
-                cfl = max(last_cfl / 4.0, s.cfl_initial)
+                before = history.pop()  # the state before the step: retaken, logged once
+                cfl = max(before["cfl"] / 4.0, s.cfl_initial)
                 log.info("flow pseudo step %d rejected: |R| = %.3e, %.3g times the lowest; "
                          "again from the step before with CFL %.3g (was %.3g)", it, r,
-                         r / lowest, cfl, last_cfl)
+                         r / lowest, cfl, before["cfl"])
                 self.restore(saved)
                 self._inv_cfl.value = 1.0 / cfl
                 r = self._residual()
                 lagged = s.jacobian_lag  # the next step factorises
+                # small steps change the monitored values little: they must not count as
+                # converged before the CFL number is back where the rejected step failed
+                monitor_from_cfl = before["cfl"]
             try:
                 self._check_finite(r, f"pseudo step {it}")
                 if r0 is not None and s.divergence_factor > 0 and \
@@ -780,7 +789,8 @@ class IncompressibleFlow:
             if self.turbulence is not None:
                 converged = converged and self.turbulence.converged()
             developing = self.turbulence is not None and self.turbulence.frozen()
-            if monitor_tol is not None and len(history) > MONITOR_WINDOW and not developing:
+            if monitor_tol is not None and len(history) > MONITOR_WINDOW and not developing \
+                    and cfl >= monitor_from_cfl:
                 last = [h["monitor"] for h in history[-MONITOR_WINDOW - 1:]]
                 change = np.abs(np.asarray(last[-1]) - np.asarray(last[0]))
                 converged = converged or bool(np.all(change < monitor_tol))
