@@ -100,3 +100,31 @@ def test_restart_after_a_failed_factorisation():
     # the restart starts from the 4 deg freestream, the fresh flow from 0 deg: equal to the
     # solves' convergence on CL (1e-4 over 10 steps)
     assert flow.coefficients()["CL"] == pytest.approx(fresh.coefficients()["CL"], abs=1e-4)
+
+
+def test_step_rejection_on_every_rise_still_reaches_the_steady_state():
+    """Rejecting every pseudo step whose residual rose at all above the lowest (reject_rise
+    barely above 1) retakes steps down to the smallest CFL number and keeps the steps taken
+    there: the solve reaches the CL and CD of the plain one. (Before, a step rejected again
+    and again at the smallest CFL left the state unchanged, and ten unchanged states in the
+    history passed the monitor's convergence test far from the steady state.)"""
+    import dataclasses
+
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     model="laminar", aoa_deg=[4.0])
+    opts = AirfoilMesh(farfield_chords=20, surface_cells=60)
+    results = {}
+    for rise in (0.0, 1.0001):
+        flow = SectionFlow(case, opts, MPI.COMM_SELF)
+        flow.flow.settings = dataclasses.replace(flow.flow.settings, reject_rise=rise)
+        flow.set_alpha(4.0)
+        report = flow.converge()
+        assert report.converged
+        results[rise] = flow.coefficients()
+    for key in ("CL", "CD"):
+        assert results[1.0001][key] == pytest.approx(results[0.0][key], rel=1e-3), key
