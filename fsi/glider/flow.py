@@ -227,7 +227,12 @@ class GliderFlow:
         self.flow.start_uniform((self.case.speed_m_s, 0.0, 0.0))
         self.started_from = None
 
-    def start_from(self, previous: "GliderFlow") -> None:
+    def start_fields(self) -> tuple:
+        """(alpha [deg], pitch pivot (3,) [m], velocity, pressure): what starts a neighbour."""
+        return (self.model.alpha_deg, self.model.glider.moment_ref, self.flow.velocity(),
+                self.flow.pressure())
+
+    def start_from(self, previous: "GliderFlow | SavedStart") -> None:
         """Start from a neighbour angle's flow, turned with the body, instead of uniform flow.
 
         The previous mesh and velocity are rotated about the moment reference point by the
@@ -237,38 +242,38 @@ class GliderFlow:
         as it was (a 0 deg flow starts both the +2 and the -2 deg angles). Turbulence (SST)
         starts as from uniform flow.
         """
-        da = math.radians(self.model.alpha_deg - previous.model.alpha_deg)
+        alpha_old, x0, u_old, p_old = previous.start_fields()
+        V_old, Q_old = u_old.function_space, p_old.function_space
+        geometry = V_old.mesh.geometry
+        da = math.radians(self.model.alpha_deg - alpha_old)
         c, s = math.cos(da), math.sin(da)
         R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-        x0 = previous.model.glider.moment_ref
-        old = previous.flow
-        x_old = old.mesh.geometry.x.copy()  # turned for the interpolation, then put back
-        old.mesh.geometry.x[:] = (x_old - x0) @ R.T + x0
-        u_old, p_old = old.velocity(), old.pressure()
+        x_old = geometry.x.copy()  # turned for the interpolation, then put back
+        geometry.x[:] = (x_old - x0) @ R.T + x0
         u_old.x.array[:] = (u_old.x.array.reshape(-1, 3) @ R.T).ravel()
-        found_old = fem.Function(old.V)
+        found_old = fem.Function(V_old)
         found_old.x.array[:] = 1.0
         cmap = self.mesh.topology.index_map(3)
         cells = np.arange(cmap.size_local + cmap.num_ghosts, dtype=np.int32)
         u, p, found = fem.Function(self.flow.V), fem.Function(self.flow.Q), \
             fem.Function(self.flow.V)
-        to_V = fem.create_interpolation_data(self.flow.V, old.V, cells, padding=1e-8)
+        to_V = fem.create_interpolation_data(self.flow.V, V_old, cells, padding=1e-8)
         u.interpolate_nonmatching(u_old, cells, to_V)
         found.interpolate_nonmatching(found_old, cells, to_V)
         p.interpolate_nonmatching(p_old, cells, fem.create_interpolation_data(
-            self.flow.Q, old.Q, cells, padding=1e-8))
-        old.mesh.geometry.x[:] = x_old
+            self.flow.Q, Q_old, cells, padding=1e-8))
+        geometry.x[:] = x_old
         outside = found.x.array.reshape(-1, 3)[:, 0] < 0.5
         uu = u.x.array.reshape(-1, 3)
         uu[outside] = (self.case.speed_m_s, 0.0, 0.0)
         self.flow.w.x.array[self.flow._V_to_W] = u.x.array
         self.flow.w.x.array[self.flow._Q_to_W] = p.x.array  # 0 where not found
         self.flow.w.x.scatter_forward()
-        self.started_from = previous.model.alpha_deg
+        self.started_from = alpha_old
         n_out = self.comm.allreduce(int(np.count_nonzero(outside[:self.flow.V.dofmap.index_map
                                                                   .size_local])), op=MPI.SUM)
         log.info("alpha %+.1f deg starts from the flow at %+.1f deg (%d nodes outside its box "
-                 "take the freestream)", self.model.alpha_deg, previous.model.alpha_deg, n_out)
+                 "take the freestream)", self.model.alpha_deg, alpha_old, n_out)
 
     def _part_nodes(self) -> list:
         """(name, coordinates, indices in the mixed state) of the wall nodes of each part.
@@ -356,12 +361,12 @@ class GliderFlow:
         solving = row["wall_time_s"] - self.setup_time_s
         failed_from, restarts = self.started_from, []
         plain = self.flow.settings
-        for attempt, reject_rise in (("uniform flow", 0.0),
-                                     ("uniform flow with step rejection", REJECT_RISE)):
+        attempts = [("uniform flow with step rejection", REJECT_RISE)]
+        if failed_from is not None:
+            attempts.insert(0, ("uniform flow", 0.0))
+        for attempt, reject_rise in attempts:
             if row["iterations"] >= 0:
                 break
-            if not reject_rise and failed_from is None:
-                continue  # the first attempt already started from uniform flow
             log.warning("alpha %+.1f deg diverged: again from %s", self.model.alpha_deg,
                         attempt)
             self.restart_from_freestream()
@@ -422,7 +427,7 @@ class GliderFlow:
 # A polar starts each angle from its neighbour's converged flow. An interrupted polar that
 # resumes has no neighbour in memory, and from uniform flow some angles diverge that converge
 # from their neighbour (coarse, 0.26 m/s after a restart: +-6 deg). So each converged angle
-# also writes its P1 mesh, velocity and pressure (rank 0, numbered by global P1 node), and a
+# also writes its P1 mesh, velocity and pressure (rank 0, nodes by gmsh index), and a
 # resumed polar starts from that file as the uninterrupted one would have from memory.
 
 
@@ -467,17 +472,10 @@ def save_start(flow: GliderFlow, path: Path) -> None:
     flow.comm.barrier()
 
 
-@dataclass
-class _SavedModel:
-    alpha_deg: float
-    glider: object
-
-
 class SavedStart:
-    """A warm start read back from :func:`save_start`: what :meth:`GliderFlow.start_from` needs.
+    """A warm start read back from :func:`save_start` (collective).
 
-    ``flow`` has the P1 mesh (``mesh``, ``V``, ``Q``, ``velocity()``, ``pressure()``) and
-    ``model`` the angle and the moment reference point.
+    The P1 mesh, velocity and pressure of a converged angle, for :meth:`GliderFlow.start_from`.
     """
 
     def __init__(self, path: Path, comm=MPI.COMM_WORLD):
@@ -488,41 +486,30 @@ class SavedStart:
         data = np.load(path) if comm.rank == 0 else None
         x = data["x"] if data is not None else np.zeros((0, 3))
         cells = data["cells"] if data is not None else np.zeros((0, 4), dtype=np.int64)
-        info = comm.bcast((float(data["alpha_deg"]), data["moment_ref"].tolist())
-                          if data is not None else None, root=0)
+        self.alpha_deg, pivot = comm.bcast(
+            (float(data["alpha_deg"]), data["moment_ref"].tolist()) if data is not None
+            else None, root=0)
+        self.moment_ref = np.array(pivot)
         element = basix.ufl.element("Lagrange", "tetrahedron", 1, shape=(3,))
         mesh = dolfinx.mesh.create_mesh(comm, cells.astype(np.int64), ufl.Mesh(element), x)
-        self.mesh = mesh
-        self.V = fem.functionspace(mesh, ("Lagrange", 1, (3,)))
-        self.Q = fem.functionspace(mesh, ("Lagrange", 1))
         # the file index of each local geometry node; P1 dofs and geometry nodes follow the
         # same reference vertex order in each cell
         wanted = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
-        u_all = comm.bcast(data["u"] if data is not None else None, root=0)
-        p_all = comm.bcast(data["p"] if data is not None else None, root=0)
-        self._u, self._p = fem.Function(self.V), fem.Function(self.Q)
         geo = mesh.geometry.dofmaps[0]
-        for space, f, values in ((self.V, self._u, u_all), (self.Q, self._p, p_all)):
-            bs = space.dofmap.index_map_bs
+        self._u = fem.Function(fem.functionspace(mesh, ("Lagrange", 1, (3,))))
+        self._p = fem.Function(fem.functionspace(mesh, ("Lagrange", 1)))
+        for f, key in ((self._u, "u"), (self._p, "p")):
+            values = comm.bcast(data[key] if data is not None else None, root=0)
+            dofmap, bs = f.function_space.dofmap, f.function_space.dofmap.index_map_bs
             arr = f.x.array.reshape(-1, bs)
-            arr[space.dofmap.list.ravel()] = values[wanted[geo.ravel()]].reshape(-1, bs)
-        self.flow = self
-        self.model = _SavedModel(info[0], _Pivot(np.array(info[1])))
+            arr[dofmap.list.ravel()] = values[wanted[geo.ravel()]].reshape(-1, bs)
 
-    def velocity(self) -> fem.Function:
-        u = fem.Function(self.V)
+    def start_fields(self) -> tuple:
+        """As :meth:`GliderFlow.start_fields` (copies: :meth:`GliderFlow.start_from` turns them)."""
+        u, p = fem.Function(self._u.function_space), fem.Function(self._p.function_space)
         u.x.array[:] = self._u.x.array
-        return u
-
-    def pressure(self) -> fem.Function:
-        p = fem.Function(self.Q)
         p.x.array[:] = self._p.x.array
-        return p
-
-
-@dataclass
-class _Pivot:
-    moment_ref: np.ndarray
+        return self.alpha_deg, self.moment_ref, u, p
 
 
 def peak_memory_mb(comm) -> float:

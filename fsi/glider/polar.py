@@ -59,6 +59,17 @@ def _start_path(point: Path) -> Path:
     return point.with_suffix(".start.npz")
 
 
+def _keep(last: dict, alpha: float, start) -> None:
+    """Make ``start`` (a flow, a start file or None) the start of the next angle on its side.
+
+    The side is that of ``alpha``; 0 deg starts both sides.
+    """
+    for side in ((True, False) if alpha == 0 else (alpha >= 0,)):
+        last.pop(side, None)
+        if start is not None:
+            last[side] = start
+
+
 def _load_point(path: Path, digest: str) -> dict | None:
     try:
         data = json.loads(path.read_text())
@@ -104,14 +115,10 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             rows[alpha] = point["row"]
             log.info("angle %d of %d: alpha %+.1f deg done before (%s)", i, len(angles), alpha,
                      path.name)
+            # its start file is read only if a later angle needs it (the flow an uninterrupted
+            # run kept); a point cached without one leaves uniform flow, not an older neighbour
             if case.warm_start:
-                # read only if a later angle needs it (the flow an uninterrupted run kept); a
-                # point cached without one leaves uniform flow, not an older neighbour's
-                start = _start_path(path) if _start_path(path).exists() else None
-                for side in ((True, False) if alpha == 0 else (alpha >= 0,)):
-                    last.pop(side, None)
-                    if start is not None:
-                        last[side] = start
+                _keep(last, alpha, _start_path(path) if _start_path(path).exists() else None)
             continue
         log.info("angle %d of %d: alpha %+.1f deg", i, len(angles), alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
@@ -127,11 +134,10 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         write_json(path, {"hash": digest, "row": row, "history": flow.history,
                           "mesh": flow.mesh_info}, comm)
         flow.destroy()  # its LU factors now; a warm start needs only its mesh and fields
-        if case.warm_start and row["converged"]:
-            save_start(flow, _start_path(path))
-            last[side] = flow
-            if alpha == 0:
-                last[False] = flow
+        if case.warm_start:
+            if row["converged"]:
+                save_start(flow, _start_path(path))
+            _keep(last, alpha, flow if row["converged"] else None)
         del flow
         gc.collect()  # the meshes that no side keeps
         _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
