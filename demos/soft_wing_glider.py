@@ -8,8 +8,9 @@ what is done. Writes in OUT:
 
 * ``U<speed>/<V>mL/``: the polar of each inflation (glider_polar.csv/json/png, points/);
 * ``efficiency.csv``: speed, inflation, alpha, CL, CD, CM_pitch, eta, converged;
-* ``max_efficiency.csv`` / ``.md``: the best L/D of each speed and inflation, its angle and the
-  gain over the rigid (0 mL) wing;
+* ``max_efficiency.csv`` / ``.md``: the best L/D of each speed and inflation, its angle, the
+  parabolic peak where the best point is bracketed by converged neighbours, and the gain over
+  the rigid (0 mL) wing (``fsi.glider.softwing.max_efficiency``);
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
   the right wing and -V on the left (full model, both halves meshed).
@@ -91,7 +92,8 @@ def main(argv=None) -> int:
     cols = ["speed_m_s", "inflation_mL", "alpha_deg", "CL", "CD", "CM_pitch", "eta",
             "converged"]
     write_csv(out / "efficiency.csv", cols, [[r[k] for k in cols] for r in rows], comm)
-    tcols = ["speed_m_s", "inflation_mL", "eta_max", "alpha_deg", "gain_percent"]
+    tcols = ["speed_m_s", "inflation_mL", "eta_max", "alpha_deg", "bracketed", "eta_peak",
+             "alpha_peak_deg", "gain_percent", "gain_at_rigid_alpha_percent"]
     write_csv(out / "max_efficiency.csv", tcols, [[r[k] for k in tcols] for r in top], comm)
     if roll_rows:
         rcols = ["delta_inflation_mL", *ROLL_KEYS]
@@ -99,10 +101,18 @@ def main(argv=None) -> int:
     write_json(out / "soft_wing_glider.json", {"rows": rows, "max_efficiency": top,
                                                "roll": roll_rows}, comm)
     if comm.rank == 0:
-        lines = ["| U [m/s] | inflation [mL] | max L/D | at alpha [deg] | gain over rigid |",
-                 "|---|---|---|---|---|"]
+        def pct(x):
+            return "-" if x != x else f"{x:+.1f} %"
+
+        lines = ["| U [m/s] | inflation [mL] | best L/D | at alpha [deg] | peak L/D (parabola) "
+                 "| at alpha [deg] | gain of peaks | gain at rigid's best alpha |",
+                 "|---|---|---|---|---|---|---|---|"]
         lines += [f"| {r['speed_m_s']:g} | {r['inflation_mL']:g} | {r['eta_max']:.2f} | "
-                  f"{r['alpha_deg']:g} | {r['gain_percent']:+.1f} % |" for r in top]
+                  f"{r['alpha_deg']:g} | "
+                  + (f"{r['eta_peak']:.2f} | {r['alpha_peak_deg']:.1f} | " if r["bracketed"]
+                     else "not bracketed | - | ")
+                  + f"{pct(r['gain_percent'])} | {pct(r['gain_at_rigid_alpha_percent'])} |"
+                  for r in top]
         (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
         for s in speeds:

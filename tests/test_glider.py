@@ -274,3 +274,34 @@ def test_the_start_is_the_freestream_along_x():
     u = flow.flow.velocity().x.array.reshape(-1, 3)
     assert np.allclose(u, [case.speed_m_s, 0.0, 0.0])
     assert not np.any(flow.flow.pressure().x.array)
+
+
+def _row(v, alpha, eta, converged=True):
+    return {"speed_m_s": 0.26, "inflation_mL": v, "alpha_deg": alpha, "eta": eta,
+            "converged": converged}
+
+
+def test_max_efficiency_gain_only_between_bracketed_maxima():
+    """Peaks from parabolas through converged neighbours; no gain from an end-point maximum."""
+    from fsi.glider.softwing import max_efficiency
+
+    def eta(a, a0, e0):  # a parabola peaking at (a0, e0)
+        return e0 - 0.02 * (a - a0) ** 2
+
+    angles = [-8.0, -4.0, 0.0, 4.0, 8.0]
+    rows = [_row(0.0, a, eta(a, 5.0, 6.36)) for a in angles]
+    rows += [_row(15.0, a, eta(a, 3.0, 6.98)) for a in angles]
+    rows += [_row(30.0, a, eta(a, 6.0, 7.0), converged=a != 8.0) for a in angles]
+    top = {r["inflation_mL"]: r for r in max_efficiency(rows)}
+    assert top[0.0]["bracketed"] and top[15.0]["bracketed"]
+    assert top[0.0]["alpha_peak_deg"] == pytest.approx(5.0, abs=1e-9)
+    assert top[15.0]["eta_peak"] == pytest.approx(6.98, abs=1e-9)
+    assert top[15.0]["gain_percent"] == pytest.approx(100 * (6.98 / 6.36 - 1), abs=1e-6)
+    # the best converged 30 mL point (4 deg) sits next to an angle that did not converge
+    assert not top[30.0]["bracketed"] and math.isnan(top[30.0]["gain_percent"])
+    assert top[30.0]["alpha_deg"] == 4.0
+    assert top[30.0]["gain_at_rigid_alpha_percent"] == pytest.approx(
+        100 * (eta(4.0, 6.0, 7.0) / eta(4.0, 5.0, 6.36) - 1), abs=1e-9)
+    # a rigid maximum at the end of the range: no gain of maxima for anyone
+    rigid_edge = [_row(0.0, a, eta(a, 12.0, 6.36)) for a in angles] + rows[5:10]
+    assert all(math.isnan(t["gain_percent"]) for t in max_efficiency(rigid_edge))

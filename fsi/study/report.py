@@ -375,24 +375,41 @@ def _soft_section(blocks, outcomes, paper, figs: Path) -> None:
     for v in sorted({r["inflation_mL"] for r in rows}):
         t = top.get(v)
         p = paper_rows.get(v)
+        peak = (f"{t['eta_peak']:.2f} at {t['alpha_peak_deg']:.1f}" if t and t["bracketed"]
+                else "not bracketed" if t else "-")
         table.append([f"{v:g}", _f(t and t["eta_max"], ".2f"), _f(t and t["alpha_deg"], "g"),
-                      _f(t and t["gain_percent"], "+.1f", " %"),
+                      peak, _f(t and t["gain_percent"], "+.1f", " %"),
+                      _f(t and t["gain_at_rigid_alpha_percent"], "+.1f", " %"),
                       _f(p[0], ".2f") if p else "-", _f(p[1], "g") if p else "-",
                       _f(p[2], "+.2f", " %") if p and p[2] is not None else "-",
                       _diff(t and t["eta_max"], p[0], relative=True) if p and t else "-"])
-    blocks.append(("table", ["inflation [mL]", "our max L/D", "at alpha [deg]",
-                             "our gain over rigid", "paper max L/D", "paper alpha [deg]",
-                             "paper gain", "ours vs paper"], table))
-    best = max(top.values(), key=lambda t: t["eta_max"]) if top else None
-    if best is not None:
-        blocks.append(("p", f"Best inflation here: {best['inflation_mL']:g} mL, L/D "
-                       f"{best['eta_max']:.2f} at {best['alpha_deg']:g} deg, "
-                       f"{best['gain_percent']:+.1f} % over the rigid wing's maximum; the paper "
-                       f"finds {eff['gain_percent']} % for 15 mL ({eff['soft_15mL_max_eta']} at "
-                       f"{eff['soft_15mL_alpha_deg']} deg against {eff['rigid_max_eta']} at "
-                       f"{eff['rigid_alpha_deg']} deg). A gain of maximum efficiencies is "
-                       "meaningful only where both maxima lie inside the angle range run and "
-                       "the rigid polar converged there."))
+    blocks.append(("table", ["inflation [mL]", "our best L/D", "at alpha [deg]",
+                             "peak L/D (parabola) at alpha [deg]", "gain of peaks over rigid",
+                             "gain at rigid's best alpha", "paper max L/D",
+                             "paper alpha [deg]", "paper gain", "our best vs paper max"],
+                   table))
+    rigid = top.get(0.0)
+    gains = [t for t in top.values() if t["inflation_mL"] != 0 and
+             math.isfinite(t["gain_percent"])]
+    if gains:
+        best = max(gains, key=lambda t: t["gain_percent"])
+        text = (f"Best inflation here: {best['inflation_mL']:g} mL, peak L/D "
+                f"{best['eta_peak']:.2f} at {best['alpha_peak_deg']:.1f} deg, "
+                f"{best['gain_percent']:+.1f} % over the rigid wing's peak "
+                f"{rigid['eta_peak']:.2f} at {rigid['alpha_peak_deg']:.1f} deg")
+    else:
+        text = ("The gain of maximum efficiencies is not measured: "
+                + ("the rigid (0 mL) polar has no converged point" if rigid is None else
+                   "the rigid polar's best point (" f"{rigid['eta_max']:.2f} at "
+                   f"{rigid['alpha_deg']:g} deg) is not bracketed by converged neighbours"
+                   if not rigid["bracketed"] else
+                   "no inflated polar has a maximum bracketed by converged neighbours")
+                + ", and a best point at the end of the converged range is only a lower bound "
+                "of the maximum")
+    blocks.append(("p", text + f". The paper finds {eff['gain_percent']} % for 15 mL "
+                   f"({eff['soft_15mL_max_eta']} at {eff['soft_15mL_alpha_deg']} deg against "
+                   f"{eff['rigid_max_eta']} at {eff['rigid_alpha_deg']} deg). The gain at the "
+                   "rigid polar's best angle compares the two wings at one angle of attack."))
     plot_by_inflation(figs / "soft_efficiency.png", rows, "eta", "CL/CD",
                       f"soft-wing glider, U = {speed:g} m/s")
     plot_by_inflation(figs / "soft_pitch.png", rows, "CM_pitch", "CM pitch (nose-up +)",
