@@ -505,6 +505,8 @@ def _compute_time(o: Outcome) -> float:
 def _unconverged(summary: dict) -> str:
     """The points of a partial case that did not converge, with the first error."""
     rows = summary.get("rows") or summary.get("records") or []
+    if not rows:  # a one-point case (a roll point)
+        return "" if summary.get("converged", True) else "not converged"
     bad = [r for r in rows if isinstance(r, dict) and not r.get("converged", True)]
     if not bad:
         return ""
