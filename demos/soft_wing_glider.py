@@ -15,8 +15,10 @@ what is done. Writes in OUT:
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
   the right wing and -V on the left (full model, both halves meshed).
 
-Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points; about 2.5 min
-each on 2 cores). ``fsi study paper`` runs the same study as part of the paper's. Run:
+Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points). The coarse
+paper study's 30 points (every 4 deg) took 3.4 min each on average on 2 cores, from 0.75 min
+for a warm-started angle that converges to 17.5 min for one that fails from all three starts.
+``fsi study paper`` runs the same study as part of the paper's. Run:
 ``mpiexec -n 2 python demos/soft_wing_glider.py --out results/soft_wing_glider``
 """
 
