@@ -190,7 +190,10 @@ def test_report_names_failed_cases_with_their_reason_and_the_cases_not_run(tmp_p
 
     outcomes = [Outcome("wing/U0.40_a+04.0", "wing", "failed",
                         reason="ConvergenceError: flow: residual is not finite at pseudo step 7"),
-                Outcome("glider/U0.50", "glider", "not run")]
+                Outcome("glider/U0.50", "glider", "not run"),
+                Outcome("roll/U0.26_120.0mL", "roll", "partial", summary={
+                    "delta_inflation_mL": 120.0, "CM_roll": float("nan"), "CL": float("nan"),
+                    "CD": float("nan"), "converged": False, "num_dofs": 99652})]
     md, html = write_report(tmp_path, outcomes, PaperStudy(preset="tiny"), "fsi study paper",
                             1.0)
     text = md.read_text()
@@ -199,3 +202,4 @@ def test_report_names_failed_cases_with_their_reason_and_the_cases_not_run(tmp_p
     assert "Not run yet: glider/U0.50." in text
     assert "| glider/U0.50 | not run |" in text
     assert "1 failed, 1 not run" in text and "residual is not finite" in html.read_text()
+    assert "| roll/U0.26_120.0mL | partial |" in text and "| not converged |" in text

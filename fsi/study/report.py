@@ -445,7 +445,8 @@ def _roll_section(blocks, outcomes, paper, figs: Path) -> None:
                    "the moment about the hull axis over q S b."))
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5, 3.6))
-    ax.plot([0] + [r["delta_inflation_mL"] for r in ok], [0] + [r["CM_roll"] for r in ok],
+    done = [r for r in ok if r["converged"]]
+    ax.plot([0] + [r["delta_inflation_mL"] for r in done], [0] + [r["CM_roll"] for r in done],
             "o-")
     ax.set_xlabel("differential inflation +V right / -V left [mL]")
     ax.set_ylabel("CM roll")
@@ -470,6 +471,10 @@ def write_report(out: str | Path, outcomes: list[Outcome], study, command: str,
                "outcome.json); the paper's numbers come from fsi/data/paper.json: "
                + paper["_about"]),
               ("code", command),
+              *([("p", "Written from the records alone (--report-only): the same command "
+                  "without --report-only, under mpiexec -n 2 for the coarse preset, computes "
+                  "the cases; each section shows the command of its own stage.")]
+                if "--report-only" in command.split() else []),
               ("p", f"Preset {study.preset}; {len(outcomes)} cases ({_status_line(outcomes)}); "
                f"{sum(o.cached for o in outcomes)} taken from earlier runs; this run "
                f"{_hms(total_s)}, the cases' own wall times add up to "
