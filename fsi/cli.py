@@ -330,7 +330,8 @@ def _study(args) -> int:
         write_case(out / "case.toml", {"study": study}, {
             "cases": len(outcomes), **{s.replace(" ", "_"): n for s, n in counts.items()},
             "wall_time_s": time.perf_counter() - t0})
-        paths = write_report(out, outcomes, study, command, time.perf_counter() - t0)
+        paths = write_report(out, outcomes, study, command, time.perf_counter() - t0,
+                             report_only=args.report_only)
         log.info("study: %d cases (%s); report: %s", len(outcomes),
                  ", ".join(f"{n} {s}" for s, n in counts.items()),
                  ", ".join(str(p) for p in paths))

@@ -153,15 +153,18 @@ ROLL_KEYS = ("CM_roll", "CL", "CD", "converged", "iterations", "wall_time_s", "n
              "num_cells")
 
 
-def _peak(points: list[dict], all_angles: list[float]) -> tuple[bool, float, float]:
-    """(bracketed, eta_peak, alpha_peak_deg) of one polar's converged ``points``.
+def _peak(points: list[dict], all_angles: list[float]) -> dict:
+    """The maximum L/D of one polar's converged ``points``.
 
-    The best point is bracketed when the angles just below and above it in ``all_angles`` (the
-    angles run, converged or not) converged with a lower L/D; then the vertex of the parabola
-    through the three is the peak. Otherwise the best point is only a lower bound of the
-    maximum (NaN peak).
+    ``eta_max`` and ``alpha_deg`` of the best point. It is ``bracketed`` when the angles just
+    below and above it in ``all_angles`` (the angles run, converged or not) converged with a
+    lower L/D; then the vertex of the parabola through the three is the peak (``eta_peak``,
+    ``alpha_peak_deg``). Otherwise the best point is only a lower bound of the maximum (NaN
+    peak).
     """
     best = max(points, key=lambda r: r["eta"])
+    peak = {"eta_max": best["eta"], "alpha_deg": best["alpha_deg"], "bracketed": False,
+            "eta_peak": float("nan"), "alpha_peak_deg": float("nan")}
     i = all_angles.index(best["alpha_deg"])
     at = {r["alpha_deg"]: r for r in points}
     if 0 < i < len(all_angles) - 1:
@@ -170,16 +173,16 @@ def _peak(points: list[dict], all_angles: list[float]) -> tuple[bool, float, flo
             a = [lo["alpha_deg"], best["alpha_deg"], hi["alpha_deg"]]
             c2, c1, c0 = np.polyfit(a, [lo["eta"], best["eta"], hi["eta"]], 2)
             alpha = -c1 / (2 * c2)
-            return True, float(c0 + c1 * alpha + c2 * alpha**2), float(alpha)
-    return False, float("nan"), float("nan")
+            peak.update(bracketed=True, eta_peak=float(c0 + c1 * alpha + c2 * alpha**2),
+                        alpha_peak_deg=float(alpha))
+    return peak
 
 
 def max_efficiency(rows: list[dict]) -> list[dict]:
     """Maximum L/D of each speed and inflation, and its gain over the rigid (0 mL) wing.
 
-    Per polar: ``eta_max`` and ``alpha_deg`` of the best converged point; ``bracketed`` and the
-    parabolic peak ``eta_peak``, ``alpha_peak_deg`` (see _peak). Gains over 0 mL at the same
-    speed, in percent:
+    Per polar: the keys of :func:`_peak`, and the gains over 0 mL at the same speed, in
+    percent:
 
     * ``gain_percent``: the ratio of the peaks, as the paper's 6.98 / 6.36 compares maxima at
       different angles; NaN unless both maxima are bracketed (a maximum at the end of the
@@ -190,28 +193,25 @@ def max_efficiency(rows: list[dict]) -> list[dict]:
     out = []
     nan = float("nan")
     for speed in sorted({r["speed_m_s"] for r in rows}):
-        polars = {}
+        polars = {}  # inflation -> (peak, converged rows by angle)
         for v in sorted({r["inflation_mL"] for r in rows if r["speed_m_s"] == speed}):
             run = sorted((r for r in rows if r["speed_m_s"] == speed
                           and r["inflation_mL"] == v), key=lambda r: r["alpha_deg"])
             ok = [r for r in run if r["converged"]]
             if ok:
-                polars[v] = (ok, [r["alpha_deg"] for r in run])
-        peaks = {v: (max(ok, key=lambda r: r["eta"]), *_peak(ok, angles))
-                 for v, (ok, angles) in polars.items()}
-        rigid = peaks.get(0.0)
-        for v, (top, bracketed, eta_peak, alpha_peak) in peaks.items():
+                polars[v] = (_peak(ok, [r["alpha_deg"] for r in run]),
+                             {r["alpha_deg"]: r for r in ok})
+        rigid = polars.get(0.0, (None,))[0]
+        for v, (peak, ok) in polars.items():
             gain = gain_at = nan
             if rigid is not None:
-                if bracketed and rigid[1] and rigid[2] > 0:
-                    gain = 100 * (eta_peak / rigid[2] - 1)
-                same = {r["alpha_deg"]: r for r in polars[v][0]}.get(rigid[0]["alpha_deg"])
-                if same is not None and rigid[0]["eta"] > 0:
-                    gain_at = 100 * (same["eta"] / rigid[0]["eta"] - 1)
-            out.append({"speed_m_s": speed, "inflation_mL": v, "eta_max": top["eta"],
-                        "alpha_deg": top["alpha_deg"], "bracketed": bracketed,
-                        "eta_peak": eta_peak, "alpha_peak_deg": alpha_peak,
-                        "gain_percent": gain, "gain_at_rigid_alpha_percent": gain_at})
+                if peak["bracketed"] and rigid["bracketed"] and rigid["eta_peak"] > 0:
+                    gain = 100 * (peak["eta_peak"] / rigid["eta_peak"] - 1)
+                same = ok.get(rigid["alpha_deg"])
+                if same is not None and rigid["eta_max"] > 0:
+                    gain_at = 100 * (same["eta"] / rigid["eta_max"] - 1)
+            out.append({"speed_m_s": speed, "inflation_mL": v, **peak, "gain_percent": gain,
+                        "gain_at_rigid_alpha_percent": gain_at})
     return out
 
 

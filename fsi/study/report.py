@@ -458,8 +458,11 @@ def _roll_section(blocks, outcomes, paper, figs: Path) -> None:
 
 
 def write_report(out: str | Path, outcomes: list[Outcome], study, command: str,
-                 total_s: float) -> list[Path]:
-    """Write DIR/report.md and DIR/report.html (call on rank 0); return their paths."""
+                 total_s: float, report_only: bool = False) -> list[Path]:
+    """Write DIR/report.md and DIR/report.html (call on rank 0); return their paths.
+
+    ``report_only``: the run computed nothing (``--report-only``); the report says so.
+    """
     from fsi.solid.study import paper_data
 
     out = Path(out)
@@ -474,7 +477,7 @@ def write_report(out: str | Path, outcomes: list[Outcome], study, command: str,
               *([("p", "Written from the records alone (--report-only): the same command "
                   "without --report-only, under mpiexec -n 2 for the coarse preset, computes "
                   "the cases; each section shows the command of its own stage.")]
-                if "--report-only" in command.split() else []),
+                if report_only else []),
               ("p", f"Preset {study.preset}; {len(outcomes)} cases ({_status_line(outcomes)}); "
                f"{sum(o.cached for o in outcomes)} taken from earlier runs; this run "
                f"{_hms(total_s)}, the cases' own wall times add up to "
