@@ -33,13 +33,17 @@ def test_laminar_flow_serial_and_parallel_agree():
 
 
 @pytest.mark.mpi
-def test_rans_flow_serial_and_parallel_agree():
-    """SST flat plate, 32 x 24 cells, 30 pseudo steps: cf on 1 and 2 ranks agree to 1e-6."""
+@pytest.mark.parametrize("wall_law, y1_m", [("strong", 5e-6), ("spalding", 6.5e-4)])
+def test_rans_flow_serial_and_parallel_agree(wall_law, y1_m):
+    """SST flat plate, 32 x 24 cells, 30 pseudo steps: cf on 1 and 2 ranks agree to 1e-6,
+    resolved (P2) and with the wall function (P1; its wall-node k and omega are averaged
+    over facets that the partition splits between the ranks)."""
     from fsi.fluid.flatplate import PlateMesh, flat_plate
 
     results = {}
     for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
-        r = flat_plate(PlateMesh(nx_plate=24, nx_up=8, ny=24, y1_m=5e-6), comm=comm, max_it=30)
+        r = flat_plate(PlateMesh(nx_plate=24, nx_up=8, ny=24, y1_m=y1_m), comm=comm, max_it=30,
+                       wall_law=wall_law, **({"degree": 1} if wall_law == "spalding" else {}))
         results[name] = np.array(r["profile"]["cf"])
     rel = np.abs(results["world"] - results["self"]) / np.abs(results["self"]).max()
     assert rel.max() < 1e-6, rel.max()

@@ -6,7 +6,7 @@ from mpi4py import MPI
 
 from fsi.errors import ConvergenceError, ParameterError
 from fsi.fluid.flatplate import PlateMesh, flat_plate
-from fsi.fluid.sst import Freestream, SSTConstants
+from fsi.fluid.sst import Freestream, KOmegaSST, SSTConstants
 
 
 def test_flat_plate_skin_friction_matches_tmr_and_is_smooth():
@@ -72,3 +72,30 @@ def test_step_rejection_rescues_a_diverging_chord_iteration(newton_plate):
     assert rescued["converged"]
     assert rescued["cf"] == pytest.approx(newton_plate["cf"], rel=1e-4)
     assert np.allclose(rescued["profile"]["cf"], newton_plate["profile"]["cf"], rtol=1e-3)
+
+
+def test_wall_function_values_follow_the_log_and_the_viscous_layer():
+    """In the log layer nu_t = k / omega = kappa u_* y; in the sublayer omega -> 6 nu /
+    (beta1 y^2) and k ~ y^2."""
+    model, nu, u_star = KOmegaSST(), 1e-6, 0.02
+    c = model.c
+    y = np.array([300.0, 1000.0]) * nu / u_star  # y+ 300, 1000
+    k, omega = model.wall_function(u_star * np.ones(2), y, nu)
+    assert np.allclose(k / omega, c.kappa * u_star * y, rtol=1e-3)
+    assert np.allclose(k, u_star**2 / np.sqrt(c.beta_star))
+    y = np.array([0.01, 0.02]) * nu / u_star  # y+ 0.01, 0.02
+    k, omega = model.wall_function(u_star * np.ones(2), y, nu)
+    assert np.allclose(omega, 6 * nu / (c.beta1 * y**2), rtol=1e-3)
+    assert k[1] / k[0] == pytest.approx(4.0)
+
+
+@pytest.mark.parametrize("y1_m, ny", [(6.5e-4, 24), (2.6e-3, 16)])
+def test_wall_function_flat_plate_matches_tmr_on_coarse_first_cells(y1_m, ny):
+    """SST with the wall function on P1 (Spalding's law at y = h_n, k and omega at the wall
+    node from the law's u_*): cf(0.97) within 5 % of TMR's 0.00269 with first cells 130 and
+    520 times the y1 of the resolved plate (y+ of the law 175 and 600)."""
+    r = flat_plate(PlateMesh(nx_plate=48, nx_up=16, ny=ny, y1_m=y1_m), comm=MPI.COMM_SELF,
+                   wall_law="spalding", degree=1)
+    assert r["converged"]
+    assert abs(r["cf_rel_error"]) < 0.05, r["cf"]
+    assert r["y_plus_max"] > 100

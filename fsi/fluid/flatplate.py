@@ -98,7 +98,7 @@ def plate_mesh(opts: PlateMesh, comm=MPI.COMM_WORLD):
 
 def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.COMM_WORLD,
                max_it: int = 400, rans_settings: RANSSettings | None = None,
-               jacobian_lag: int = 6, **flow_settings) -> dict:
+               jacobian_lag: int = 6, wall_law: str = "strong", **flow_settings) -> dict:
     """Steady SST flat plate; cf(x) along the plate and cf at TMR's station x = 0.97.
 
     Args:
@@ -108,7 +108,10 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
         max_it: pseudo time steps.
         rans_settings: settings of the k and omega solves.
         jacobian_lag: pseudo steps per Jacobian (:class:`FlowSettings`; the airfoil's 6).
-        flow_settings: further :class:`FlowSettings` fields (e.g. ``lagged_step``).
+        wall_law: the plate's :class:`~fsi.fluid.ns.Wall` law: "strong" (no-slip on a y+ ~ 1
+            mesh) or "spalding" (wall function; cf from its friction velocity).
+        flow_settings: further :class:`FlowSettings` fields (e.g. ``lagged_step``,
+            ``degree``).
     """
     ref = benchmarks()["nasa_tmr"]["flat_plate_zpg"]
     opts = opts or PlateMesh()
@@ -123,11 +126,11 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
                             lag_tau=True, steady_rtol=1e-8, steady_max_it=max_it,
                             jacobian_lag=jacobian_lag, **flow_settings)
     flow = IncompressibleFlow(
-        mesh, tags, nu, [Inlet(INLET, (U, 0.0)), Slip(SYMMETRY, 1), Wall(PLATE),
+        mesh, tags, nu, [Inlet(INLET, (U, 0.0)), Slip(SYMMETRY, 1), Wall(PLATE, wall_law),
                          Slip(TOP, 1), Outlet(OUTLET)], settings, turbulence=rans)
     flow.start_uniform((U, 0.0))
     x_cf = np.linspace(0.05, 1.95, 39)
-    skin_friction = SkinFriction(flow, U)
+    skin_friction = SkinFriction(flow, U) if wall_law == "strong" else WallLawFriction(flow, U)
     report = flow.solve_steady(monitor=lambda: skin_friction(np.array([ref["cf_x"]]))[0],
                                monitor_tol=1e-7)
     cf = skin_friction(x_cf)
@@ -137,6 +140,7 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
             "converged": report.converged, "iterations": report.iterations,
             "num_dofs": flow.num_dofs() + 2 * rans.S1.dofmap.index_map.size_global,
             "cells": [opts.nx_up + opts.nx_plate, opts.ny], "y1_m": opts.y1_m,
+            "wall_law": wall_law, "y_plus_max": _max_y_plus(flow),
             "wall_time_s": time.perf_counter() - t0, "jacobian_lag": jacobian_lag,
             "profile": {"x": x_cf.tolist(), "cf": cf.tolist()},
             "history": report.history}
@@ -160,3 +164,24 @@ class SkinFriction:
         """Cf at the stations x (on every rank)."""
         self._tau.interpolate(self._expr)
         return self._scale * evaluate(self._tau, np.column_stack([x, np.zeros_like(x)]))[:, 0]
+
+
+class WallLawFriction:
+    """cf = 2 u_*^2 / U^2 of the wall law (Spalding walls), linear between facet midpoints."""
+
+    def __init__(self, flow: IncompressibleFlow, U: float):
+        self.flow, self._scale = flow, 2.0 / U**2
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        wf = self.flow.wall_friction()
+        comm = self.flow.mesh.comm
+        xs = np.concatenate(comm.allgather(wf["midpoints"][:, 0]))
+        tau = np.concatenate(comm.allgather(wf["u_star"] ** 2))
+        xs, index = np.unique(xs, return_index=True)
+        return self._scale * np.interp(x, xs, tau[index])
+
+
+def _max_y_plus(flow: IncompressibleFlow) -> float:
+    """Largest y+ of the wall law's distance over the wall facets (0 on strong walls)."""
+    local = float(flow.wall_y_plus.max(initial=0.0))
+    return flow.mesh.comm.allreduce(local, op=MPI.MAX)

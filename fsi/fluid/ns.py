@@ -251,6 +251,13 @@ WALL_PENALTY_CB = 4.0
 """C_b of the weak-wall penalty C_b nu / h_n, and y = h_n / C_b of the Spalding law (Bazilevs
 et al. 2007 use 4 for linear elements)."""
 
+WALL_LAW_DIVISOR_RANS = 1.0
+"""y = h_n / this is the Spalding law's distance when a RANS model (k-omega SST with its wall
+function) sees the wall. Measured on the TMR flat plate, P1, cf(0.97) against 0.00269 with
+the law at y = h_n / 4, h_n / 2, h_n: -11.2 / -5.3 / -3.7 % at a first cell of 6.5e-4 and
+-8.9 / -2.4 / -2.0 % at 2.6e-4; with y = h_n cf stays within -3.8..+1.5 % for first cells
+from 1e-4 to 1.3e-3 (y+ of the law 35 to 320). Laminar flows keep h_n / C_b."""
+
 PROGRESS_EVERY = 25
 """Every this many pseudo steps a steady solve logs its residual at INFO (the rest at DEBUG)."""
 
@@ -516,7 +523,13 @@ class IncompressibleFlow:
             + \int \tau_t (u - g)_t\cdot v + \tau_n ((u - g)\cdot n)(v\cdot n),
 
         with :math:`\tau_n = C_b\nu_e/h_n`, :math:`h_n = 1/|K n|` the cell size normal to
-        the wall, and :math:`\tau_t` as :attr:`Wall.law` says.
+        the wall, and :math:`\tau_t` as :attr:`Wall.law` says. On a Spalding wall the two
+        consistency terms carry the molecular :math:`\nu` instead of :math:`\nu_e`: the wall
+        law's :math:`\tau_t (u - g)_t = u_*^2` is the whole turbulent wall stress (a Robin
+        condition), and with the eddy viscosity of the RANS wall function at the wall node
+        (:meth:`fsi.fluid.sst.KOmegaSST.wall_function`, :math:`\kappa u_* y`) the symmetric
+        :math:`\nu_e` terms outweighed the penalty: the SST flat plate on a y+ 50 mesh diverged
+        within 5 pseudo steps, and converged with :math:`\nu` in 49.
         """
         g = self.mesh_velocity
         eps = ufl.sym
@@ -533,13 +546,14 @@ class IncompressibleFlow:
             tau_t = self._wall_tau
         du_n = ufl.dot(du, n)
         cn = ufl.dot(c, n)
-        return (-ufl.dot(2 * nu_e * eps(ufl.grad(u)) * n - p * n, v)
-                - ufl.dot(2 * nu_e * eps(ufl.grad(v)) * n + q * n, du)
+        nu_c = self.nu if wall.law == "spalding" else nu_e  # see the docstring
+        return (-ufl.dot(2 * nu_c * eps(ufl.grad(u)) * n - p * n, v)
+                - ufl.dot(2 * nu_c * eps(ufl.grad(v)) * n + q * n, du)
                 - 0.5 * (cn - abs(cn)) * ufl.dot(du, v)
                 + tau_t * ufl.dot(du - du_n * n, v) + tau_n * du_n * ufl.dot(v, n)) * ds
 
     def _wall_law_data(self):
-        """Per wall facet of the Spalding walls: cell, midpoint, outward normal, h_n.
+        """Per wall facet of the Spalding walls: facet, cell, midpoint, outward normal, h_n.
 
         Built once: the mesh of a weak-wall flow must not move enough to change them much.
         """
@@ -567,8 +581,32 @@ class IncompressibleFlow:
         J = np.transpose(xc[:, 1:] - xc[:, :1], (0, 2, 1))  # columns: edge vectors
         Kn = np.linalg.solve(J, normal[..., None])[..., 0]  # K n with K = J^-1
         h_n = 1.0 / np.linalg.norm(Kn, axis=1)
-        self._wall_facets = (cells, mid, normal, h_n)
+        self._wall_facets = (facets.astype(np.int32), cells, mid, normal, h_n)
         return self._wall_facets
+
+    def wall_friction(self) -> dict:
+        """Spalding's law on every Spalding-wall facet at the current velocity.
+
+        Returns a dict of per-facet arrays: ``facets``, ``cells``, ``midpoints``, the law's
+        distance ``y`` [m] (h_n / C_b, or h_n with a RANS model: ``WALL_LAW_DIVISOR_RANS``),
+        the slip speed ``slip`` = |u - w|_t [m/s] at the
+        facet midpoint and the friction velocity ``u_star`` [m/s] (tau_w = u_star^2).
+        """
+        from fsi.fluid.wallfunction import friction_velocity
+
+        facets, cells, mid, normal, h_n = self._wall_law_data()
+        pad = np.zeros((len(mid), 3))
+        pad[:, : self.gdim] = mid
+        if len(cells):
+            du = (self.velocity().eval(pad, cells) - self.mesh_velocity.eval(pad, cells)) \
+                .reshape(len(cells), self.gdim)
+        else:
+            du = np.zeros((0, self.gdim))
+        du_t = du - np.einsum("ij,ij->i", du, normal)[:, None] * normal
+        slip = np.linalg.norm(du_t, axis=1)
+        y = h_n / (WALL_LAW_DIVISOR_RANS if self.turbulence is not None else WALL_PENALTY_CB)
+        return {"facets": facets, "cells": cells, "midpoints": mid, "y": y, "slip": slip,
+                "u_star": friction_velocity(slip, y, self.nu)}
 
     def update_wall_law(self):
         """Re-evaluate the Spalding penalty u_*^2/|u_t| from the current slip (lagged)."""
@@ -576,19 +614,10 @@ class IncompressibleFlow:
             return
         from fsi.fluid.wallfunction import wall_penalty
 
-        cells, mid, normal, h_n = self._wall_law_data()
-        u = self.velocity()
-        pad = np.zeros((len(mid), 3))
-        pad[:, : self.gdim] = mid
-        slip = u.eval(pad, cells).reshape(len(cells), self.gdim) if len(cells) else \
-            np.zeros((0, self.gdim))
-        g = self.mesh_velocity.eval(pad, cells).reshape(len(cells), self.gdim) if len(cells) \
-            else np.zeros((0, self.gdim))
-        du = slip - g
-        du_t = du - np.einsum("ij,ij->i", du, normal)[:, None] * normal
-        tau = wall_penalty(np.linalg.norm(du_t, axis=1), h_n / WALL_PENALTY_CB, self.nu)
+        wf = self.wall_friction()
+        tau = wall_penalty(wf["slip"], wf["y"], self.nu, wf["u_star"])
         # a cell with several wall facets gets their mean (independent of the numbering)
-        dofs = self._wall_tau.function_space.dofmap.list[cells, 0]
+        dofs = self._wall_tau.function_space.dofmap.list[wf["cells"], 0]
         total = np.zeros(len(self._wall_tau.x.array))
         count = np.zeros(len(self._wall_tau.x.array))
         np.add.at(total, dofs, tau)
@@ -596,8 +625,7 @@ class IncompressibleFlow:
         hit = count > 0
         self._wall_tau.x.array[hit] = total[hit] / count[hit]
         self._wall_tau.x.scatter_forward()
-        self.wall_y_plus = (h_n / WALL_PENALTY_CB) * np.sqrt(tau * np.linalg.norm(du_t, axis=1)) \
-            / self.nu
+        self.wall_y_plus = wf["y"] * wf["u_star"] / self.nu
 
     def _setup_linear_solver(self, prefix):
         self.A = fem_petsc.create_matrix(self.J)

@@ -25,6 +25,11 @@ The local pseudo time step is :math:`\Delta\tau = \mathrm{CFL}\,\tau` with the S
 :math:`\tau = (\mathbf c\cdot G\mathbf c + C_I\mu^2 G:G + s^2)^{-1/2}` (s the linear reaction
 rate). :math:`\nu_t` is an expression of (u, k, W, d) at quadrature points, with u lagged by one
 iteration, so it is never interpolated (and does not depend on the partition).
+
+Walls: on a resolved wall (strong or Nitsche no-slip, y+ ~ 1) k = 0 and W is the model's
+:meth:`wall_W`. On a wall-function wall (``Wall(tag, "spalding")``, P1 only) the first cell is
+the near-wall layer: k and W at the wall nodes are the model's :meth:`wall_function` values
+for the friction velocity of Spalding's law at y = h_n, updated every iteration.
 """
 
 import logging
@@ -32,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import ufl
-from dolfinx import fem
+from dolfinx import fem, la
 from dolfinx.fem import petsc as fem_petsc
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -235,20 +240,37 @@ class RANSSolver:
         self._Fw = fem.form(Fw)
         self._Jw = fem.form(ufl.derivative(Fw, self.W))
 
-        # boundary conditions: walls (k = 0, W = W_wall), inflow (freestream)
-        walls = [b.tag for b in flow.boundaries if isinstance(b, Wall)]
-        wall_dofs = np.unique(np.concatenate(
-            [fem.locate_dofs_topological(self.S1, fdim, flow.facet_tags.find(t))
-             for t in walls])).astype(np.int32)
-        self._wall_dofs = wall_dofs
+        # boundary conditions: resolved walls (k = 0, W = W_wall), wall-function walls (k and
+        # W from the wall law's friction velocity, updated every iteration), inflow
+        def dofs_of(tags):
+            found = [fem.locate_dofs_topological(self.S1, fdim, flow.facet_tags.find(t))
+                     for t in tags]
+            return np.unique(np.concatenate(found)).astype(np.int32) if found else \
+                np.zeros(0, np.int32)
+
+        walls = [b for b in flow.boundaries if isinstance(b, Wall)]
+        resolved = dofs_of([b.tag for b in walls if b.law != "spalding"])
+        self._wf_dofs = dofs_of([b.tag for b in walls if b.law == "spalding"])
+        self._wall_dofs = np.union1d(resolved, self._wf_dofs).astype(np.int32)
         inflow_dofs = self._inflow_dofs(flow)
-        inflow_dofs = np.setdiff1d(inflow_dofs, wall_dofs).astype(np.int32)
+        inflow_dofs = np.setdiff1d(inflow_dofs, self._wall_dofs).astype(np.int32)
         zero = PETSc.ScalarType(0.0)
-        self._bcs_k = [fem.dirichletbc(zero, wall_dofs, self.S1),
+        self._bcs_k = [fem.dirichletbc(zero, resolved, self.S1),
                        fem.dirichletbc(PETSc.ScalarType(self.k_inf), inflow_dofs, self.S1)]
-        self._bcs_W = [fem.dirichletbc(PETSc.ScalarType(self.W_wall), wall_dofs, self.S1),
+        self._bcs_W = [fem.dirichletbc(PETSc.ScalarType(self.W_wall), resolved, self.S1),
                        fem.dirichletbc(PETSc.ScalarType(np.log(self.omega_inf)), inflow_dofs,
                                        self.S1)]
+        self._k_wf = self._W_wf = None
+        if any(b.law == "spalding" for b in walls) and flow.settings.degree != 1:
+            raise ParameterError("Wall.law", "spalding", "strong or nitsche walls with RANS "
+                                 "on P2 velocities; the wall function is made for P1 (on the "
+                                 "TMR plate, y+ 180, P2 gave cf +124 %)")
+        if self.mesh.comm.allreduce(len(self._wf_dofs), op=MPI.SUM):
+            self._k_wf, self._W_wf = fem.Function(self.S1), fem.Function(self.S1)
+            self._wf_map = self._wall_function_map(flow)
+            self.update_wall_function(flow)
+            self._bcs_k.append(fem.dirichletbc(self._k_wf, self._wf_dofs))
+            self._bcs_W.append(fem.dirichletbc(self._W_wf, self._wf_dofs))
         for bc in self._bcs_k:
             bc.set(self.k.x.array)
         for bc in self._bcs_W:
@@ -262,6 +284,47 @@ class RANSSolver:
         self._ksp_k = self._ksp(self._Ak, self._prefix + "k_")
         self._ksp_w = self._ksp(self._Aw, self._prefix + "w_")
         self.u_lag.interpolate(flow.velocity())
+
+    def _wall_function_map(self, flow) -> np.ndarray:
+        """P1 dofs of each wall-function facet of an owned cell (-1: a facet skipped).
+
+        Rows follow :meth:`~fsi.fluid.ns.IncompressibleFlow.wall_friction`. Local facet i
+        of a simplex lies opposite its vertex i, the P1 dof i.
+        """
+        tdim = self.mesh.topology.dim
+        wf = flow.wall_friction()
+        self.mesh.topology.create_connectivity(tdim, tdim - 1)
+        c2f = self.mesh.topology.connectivity(tdim, tdim - 1)
+        n_owned = self.mesh.topology.index_map(tdim).size_local
+        rows = np.full((len(wf["facets"]), tdim), -1, dtype=np.int32)
+        for i, (f, c) in enumerate(zip(wf["facets"], wf["cells"], strict=True)):
+            if c < n_owned:  # each wall facet once over the ranks
+                opposite = int(np.flatnonzero(c2f.links(c) == f)[0])
+                rows[i] = np.delete(self.S1.dofmap.cell_dofs(c), opposite)
+        return rows
+
+    def update_wall_function(self, flow) -> None:
+        """Set k and ln omega at the wall-function nodes from the flow's current friction.
+
+        The model's :meth:`wall_function` values of the facets around a node are averaged
+        (over the ranks: partial sums of owned facets are added into the owner of the node).
+        """
+        wf = flow.wall_friction()
+        k_f, omega_f = self.model.wall_function(wf["u_star"], wf["y"], self.nu)
+        rows = self._wf_map
+        keep = rows[:, 0] >= 0
+        sums = []
+        for values in (k_f, omega_f, np.ones_like(k_f)):
+            acc = fem.Function(self.S1)
+            np.add.at(acc.x.array, rows[keep].ravel(),
+                      np.repeat(values[keep], rows.shape[1]))
+            acc.x.scatter_reverse(la.InsertMode.add)
+            acc.x.scatter_forward()
+            sums.append(acc.x.array)
+        k_sum, omega_sum, count = sums
+        hit = count > 0
+        self._k_wf.x.array[hit] = k_sum[hit] / count[hit]
+        self._W_wf.x.array[hit] = np.log(np.maximum(omega_sum[hit] / count[hit], 1e-300))
 
     def refresh_inflow(self, flow):
         """Recompute the freestream (inflow) dofs after a change of the flow direction."""
@@ -320,6 +383,8 @@ class RANSSolver:
         self.u_lag.interpolate(flow.velocity())
         self.k_n.x.array[:] = self.k.x.array
         self.W_n.x.array[:] = self.W.x.array
+        if self._k_wf is not None:
+            self.update_wall_function(flow)
         # k
         A, b = self._Ak, self._bk
         A.zeroEntries()
@@ -334,7 +399,8 @@ class RANSSolver:
         self._solve(self._ksp_k, b, self.k.x.petsc_vec, "k")
         self.k.x.scatter_forward()
         np.maximum(self.k.x.array, self.k_min, out=self.k.x.array)
-        self._bcs_k[0].set(self.k.x.array)
+        for bc in self._bcs_k:  # the wall values again after the clip
+            bc.set(self.k.x.array)
         # W: one Newton step, clamped
         A, b = self._Aw, self._bw
         x = self.W.x.petsc_vec

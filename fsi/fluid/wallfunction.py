@@ -48,9 +48,10 @@ def friction_velocity(u_t: np.ndarray, y: np.ndarray, nu: float) -> np.ndarray:
     return np.where(u_t > 0, u_t / up, 0.0)
 
 
-def wall_penalty(u_t: np.ndarray, y: np.ndarray, nu: float) -> np.ndarray:
-    """tau_B = u_*^2 / |u_t| [m/s] (nu / y where the slip vanishes)."""
+def wall_penalty(u_t: np.ndarray, y: np.ndarray, nu: float,
+                 u_star: np.ndarray | None = None) -> np.ndarray:
+    """tau_B = u_*^2 / |u_t| [m/s] (nu / y where the slip vanishes); ``u_star`` if known."""
     u_t = np.asarray(u_t, dtype=float)
-    u_s = friction_velocity(u_t, y, nu)
+    u_s = friction_velocity(u_t, y, nu) if u_star is None else u_star
     safe = np.maximum(u_t, 1e-300)
     return np.where(u_t * y / nu > 1e-8, u_s**2 / safe, nu / y)
