@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--roll", default="", help="differential inflations [mL] for the roll "
                     "moment at alpha 0 (paper: 30,60,90,120); empty: none")
     ap.add_argument("--preset", default="coarse")
-    ap.add_argument("--model", default="laminar")
+    ap.add_argument("--model", default="sst", help="sst (default) or laminar")
     ap.add_argument("--cfl-max", type=float, default=100.0, help="pseudo-time CFL cap")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))

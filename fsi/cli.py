@@ -386,7 +386,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scale", type=float, help="length factor of the 0.213 m laboratory "
                    "glider; 0 (default) keeps its Re: 0.50 / speed (0.26 m/s: 1.923)")
     p.add_argument("--aoa", help="angles [deg]: start:stop:step or a,b,c (default -8:8:2)")
-    p.add_argument("--model", help="laminar (default) or sst")
+    p.add_argument("--model", help="sst (default; k-omega SST with the wall function) or "
+                   "laminar")
     p.add_argument("--full", action=argparse.BooleanOptionalAction, default=None,
                    help="mesh both halves (default: half model with a symmetry plane)")
     p.add_argument("--span", type=float, help="wing span tip to tip [m] at scale 1 (0.372)")

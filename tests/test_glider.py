@@ -98,7 +98,7 @@ def test_equal_order_p1_rates():
 
 
 def _tiny_case(**kw) -> GliderCase:
-    return GliderCase(preset="tiny", max_iterations=60, **kw)
+    return GliderCase(preset="tiny", max_iterations=60, **({"model": "laminar"} | kw))
 
 
 def test_tiny_glider_mesh_and_loads():

@@ -109,7 +109,8 @@ def test_soft_wing_coupling_serial_and_parallel_agree():
 
 @pytest.mark.mpi
 def test_glider_serial_and_parallel_agree():
-    """3D glider, tiny mesh, 4 deg (converged to |R| 1e-8): CL, CD, CM on 1 and 2 ranks."""
+    """3D glider, tiny mesh, 4 deg, SST with the wall function (the default; converged):
+    CL, CD, CM on 1 and 2 ranks."""
     from fsi.glider.flow import GliderCase, GliderFlow
     from fsi.glider.geometry import GliderModel
 

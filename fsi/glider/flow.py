@@ -87,7 +87,7 @@ class GliderCase:
             keeps the laboratory glider's Re = 1.06e5 (0.26 m/s: 1.923, the paper's 0.409 /
             0.213 scale-up).
         aoa_deg: angles of attack [deg], each in [-20, 20].
-        model: "laminar" or "sst".
+        model: "sst" (k-omega SST with the wall function on Spalding walls) or "laminar".
         wall_law: how no-slip is imposed on the glider: "strong" (Dirichlet), "nitsche"
             (weak, laminar penalty) or "spalding" (weak with Spalding's law of the wall: a
             wall function for cells far thicker than the boundary layer).
@@ -110,7 +110,7 @@ class GliderCase:
     scale: float = 0.0
     aoa_deg: list = field(default_factory=lambda: [-8.0, -6.0, -4.0, -2.0, 0.0, 2.0, 4.0,
                                                    6.0, 8.0])
-    model: str = "laminar"
+    model: str = "sst"
     wall_law: str = "spalding"
     preset: str = "coarse"
     half: bool = True
@@ -192,10 +192,14 @@ class GliderFlow:
             from fsi.fluid.sst import Freestream, KOmegaSST
 
             freestream = Freestream().values(U, model.glider.chord_m, case.nu_m2_s)
+            # the eddy-viscosity floor of the start shrinks by 0.7 per step after 20 frozen
+            # ones: coarse, 0.50 m/s, 0 and 4 deg converged in 54 steps (124 s) to the C_L
+            # and C_D of the default 0.85 (92 steps, 230 s) to 4 digits
             turbulence = RANSSolver(self.mesh, self.tags, case.nu_m2_s, KOmegaSST(),
                                     freestream, U,
                                     RANSSettings(initial_viscosity_ratio=100.0,
-                                                 frozen_iterations=20), velocity_degree=1)
+                                                 frozen_iterations=20, release_factor=0.7),
+                                    velocity_degree=1)
         # a factorisation every 6th step, GMRES on the current Jacobian in between: coarse,
         # 0.50 m/s, 4 deg: the same 45 steps and CL to 1e-5 in 86 s against 185 s (2 ranks);
         # chord steps (the old Jacobian itself) diverged with a factorisation every 3rd or

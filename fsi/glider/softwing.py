@@ -89,14 +89,14 @@ class SoftGliderRun:
 
     Attributes:
         preset: glider mesh preset (tiny|coarse|default|fine).
-        model: "laminar" or "sst".
+        model: "sst" or "laminar".
         cfl_max: pseudo-time CFL cap (see GliderCase).
         max_iterations: pseudo time steps per angle.
         solid_mesh: solid mesh preset of the deformed sections (coarse|default|fine).
     """
 
     preset: str = "coarse"
-    model: str = "laminar"
+    model: str = "sst"
     cfl_max: float = 100.0
     max_iterations: int = 200
     solid_mesh: str = "coarse"

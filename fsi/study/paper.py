@@ -41,7 +41,7 @@ _COARSE = {
     "wing_nu_m2_s": 1.0e-6,
     "wing_max_flow_iterations": 300,
     "glider_preset": "coarse",
-    "glider_model": "laminar",
+    "glider_model": "sst",
     "glider_speeds_m_s": [0.50, 0.26],
     "glider_aoa_deg": [-8.0, -6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0, 8.0],
     "glider_max_iterations": 200,
@@ -56,7 +56,8 @@ PRESETS = {
     "tiny": _COARSE | {
         "wing_mesh": "tiny", "wing_speeds_m_s": [0.40], "wing_aoa_deg": [4.0],
         "wing_inflations_mL": [0.0, 30.0], "wing_model": "laminar", "wing_nu_m2_s": 1.0e-4,
-        "glider_preset": "tiny", "glider_aoa_deg": [0.0, 4.0], "glider_max_iterations": 60,
+        "glider_preset": "tiny", "glider_model": "laminar", "glider_aoa_deg": [0.0, 4.0],
+        "glider_max_iterations": 60,
         "soft_inflations_mL": [0.0, 30.0], "soft_aoa_deg": [0.0, 4.0],
         "roll_inflations_mL": [30.0]},
     "coarse": _COARSE,
