@@ -99,3 +99,11 @@ def test_wall_function_flat_plate_matches_tmr_on_coarse_first_cells(y1_m, ny):
     assert r["converged"]
     assert abs(r["cf_rel_error"]) < 0.05, r["cf"]
     assert r["y_plus_max"] > 100
+
+
+def test_wall_function_on_p2_velocities_is_refused():
+    """The wall function is calibrated for P1 (P2 gave cf +124 % on the plate): refused."""
+    with pytest.raises(ParameterError) as err:
+        flat_plate(PlateMesh(nx_plate=8, nx_up=4, ny=8, y1_m=6.5e-4), comm=MPI.COMM_SELF,
+                   wall_law="spalding", degree=2, max_it=2)
+    assert err.value.name == "Wall.law"
