@@ -589,8 +589,8 @@ class IncompressibleFlow:
 
         Returns a dict of per-facet arrays: ``facets``, ``cells``, ``midpoints``, the law's
         distance ``y`` [m] (h_n / C_b, or h_n with a RANS model: ``WALL_LAW_DIVISOR_RANS``),
-        the slip speed ``slip`` = |u - w|_t [m/s] at the
-        facet midpoint and the friction velocity ``u_star`` [m/s] (tau_w = u_star^2).
+        the slip speed ``slip`` = |u - w|_t [m/s] at the facet midpoint and the friction
+        velocity ``u_star`` [m/s] (tau_w = u_star^2).
         """
         from fsi.fluid.wallfunction import friction_velocity
 
