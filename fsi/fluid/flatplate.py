@@ -140,7 +140,7 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
             "converged": report.converged, "iterations": report.iterations,
             "num_dofs": flow.num_dofs() + 2 * rans.S1.dofmap.index_map.size_global,
             "cells": [opts.nx_up + opts.nx_plate, opts.ny], "y1_m": opts.y1_m,
-            "wall_law": wall_law, "y_plus_max": _max_y_plus(flow),
+            "wall_law": wall_law, "y_plus_max": flow.wall_y_plus_summary().get("max", 0.0),
             "wall_time_s": time.perf_counter() - t0, "jacobian_lag": jacobian_lag,
             "profile": {"x": x_cf.tolist(), "cf": cf.tolist()},
             "history": report.history}
@@ -179,9 +179,3 @@ class WallLawFriction:
         tau = np.concatenate(comm.allgather(wf["u_star"] ** 2))
         xs, index = np.unique(xs, return_index=True)
         return self._scale * np.interp(x, xs, tau[index])
-
-
-def _max_y_plus(flow: IncompressibleFlow) -> float:
-    """Largest y+ of the wall law's distance over the wall facets (0 on strong walls)."""
-    local = float(flow.wall_y_plus.max(initial=0.0))
-    return flow.mesh.comm.allreduce(local, op=MPI.MAX)

@@ -627,6 +627,16 @@ class IncompressibleFlow:
         self._wall_tau.x.scatter_forward()
         self.wall_y_plus = wf["y"] * wf["u_star"] / self.nu
 
+    def wall_y_plus_summary(self) -> dict:
+        """Median and largest y+ of the wall law over all ranks' Spalding-wall facets.
+
+        Empty where there are none, or where the flow is not finite.
+        """
+        y_plus = np.concatenate(self.mesh.comm.allgather(self.wall_y_plus))
+        if not len(y_plus) or not np.all(np.isfinite(y_plus)):
+            return {}
+        return {"median": float(np.median(y_plus)), "max": float(y_plus.max())}
+
     def _setup_linear_solver(self, prefix):
         self.A = fem_petsc.create_matrix(self.J)
         self.b = fem_petsc.create_vector(self.W)

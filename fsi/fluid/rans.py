@@ -267,7 +267,7 @@ class RANSSolver:
                                  "TMR plate, y+ 180, P2 gave cf +124 %)")
         if self.mesh.comm.allreduce(len(self._wf_dofs), op=MPI.SUM):
             self._k_wf, self._W_wf = fem.Function(self.S1), fem.Function(self.S1)
-            self._wf_map = self._wall_function_map(flow)
+            self._wf_map, self._wf_count = self._wall_function_map(flow)
             self.update_wall_function(flow)
             self._bcs_k.append(fem.dirichletbc(self._k_wf, self._wf_dofs))
             self._bcs_W.append(fem.dirichletbc(self._W_wf, self._wf_dofs))
@@ -285,11 +285,13 @@ class RANSSolver:
         self._ksp_w = self._ksp(self._Aw, self._prefix + "w_")
         self.u_lag.interpolate(flow.velocity())
 
-    def _wall_function_map(self, flow) -> np.ndarray:
-        """P1 dofs of each wall-function facet of an owned cell (-1: a facet skipped).
+    def _wall_function_map(self, flow) -> tuple[np.ndarray, np.ndarray]:
+        """P1 dofs of each wall-function facet, and the facet count around each P1 dof.
 
-        Rows follow :meth:`~fsi.fluid.ns.IncompressibleFlow.wall_friction`. Local facet i
-        of a simplex lies opposite its vertex i, the P1 dof i.
+        A row is -1 for a facet of a ghost cell (each facet counts once over the ranks); the
+        count is over all ranks. Rows follow
+        :meth:`~fsi.fluid.ns.IncompressibleFlow.wall_friction`. Local facet i of a simplex
+        lies opposite its vertex i, the P1 dof i.
         """
         tdim = self.mesh.topology.dim
         wf = flow.wall_friction()
@@ -301,7 +303,20 @@ class RANSSolver:
             if c < n_owned:  # each wall facet once over the ranks
                 opposite = int(np.flatnonzero(c2f.links(c) == f)[0])
                 rows[i] = np.delete(self.S1.dofmap.cell_dofs(c), opposite)
-        return rows
+        return rows, self._sum_over_facets(rows, np.ones(len(rows)))
+
+    def _sum_over_facets(self, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Per P1 dof (owned and ghost), the sum of ``values`` of the facets around it.
+
+        Each rank adds its owned facets' values; the partial sums go to the owner of the
+        dof and back to the ranks that ghost it.
+        """
+        keep = rows[:, 0] >= 0
+        acc = fem.Function(self.S1)
+        np.add.at(acc.x.array, rows[keep].ravel(), np.repeat(values[keep], rows.shape[1]))
+        acc.x.scatter_reverse(la.InsertMode.add)
+        acc.x.scatter_forward()
+        return acc.x.array
 
     def update_wall_function(self, flow) -> None:
         """Set k and ln omega at the wall-function nodes from the flow's current friction.
@@ -311,18 +326,10 @@ class RANSSolver:
         """
         wf = flow.wall_friction()
         k_f, omega_f = self.model.wall_function(wf["u_star"], wf["y"], self.nu)
-        rows = self._wf_map
-        keep = rows[:, 0] >= 0
-        sums = []
-        for values in (k_f, omega_f, np.ones_like(k_f)):
-            acc = fem.Function(self.S1)
-            np.add.at(acc.x.array, rows[keep].ravel(),
-                      np.repeat(values[keep], rows.shape[1]))
-            acc.x.scatter_reverse(la.InsertMode.add)
-            acc.x.scatter_forward()
-            sums.append(acc.x.array)
-        k_sum, omega_sum, count = sums
+        count = self._wf_count
         hit = count > 0
+        k_sum = self._sum_over_facets(self._wf_map, k_f)
+        omega_sum = self._sum_over_facets(self._wf_map, omega_f)
         self._k_wf.x.array[hit] = k_sum[hit] / count[hit]
         self._W_wf.x.array[hit] = np.log(np.maximum(omega_sum[hit] / count[hit], 1e-300))
 

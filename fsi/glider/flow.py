@@ -411,7 +411,7 @@ class GliderFlow:
                "iterations": its, "wall_time_s": time.perf_counter() - t0 + self.setup_time_s,
                "num_cells": self.num_cells, "num_dofs": self.flow.num_dofs(),
                "peak_memory_MB": peak_memory_mb(self.comm),
-               **self._wall_y_plus(),
+               **{f"wall_y_plus_{k}": v for k, v in self.flow.wall_y_plus_summary().items()},
                "start_alpha_deg": float("nan") if self.started_from is None
                else self.started_from}
         log.info("alpha %+5.1f deg: CL %+.4f CD %.4f CM %+.4f L/D %+.2f (%s, %d it, %.0f s, "
@@ -419,14 +419,6 @@ class GliderFlow:
                  row["eta"], "converged" if converged else "NOT converged", its,
                  row["wall_time_s"], row["num_cells"])
         return row
-
-    def _wall_y_plus(self) -> dict:
-        """Median and largest y+ of the wall law's distance over the wall facets."""
-        y_plus = np.concatenate(self.comm.allgather(self.flow.wall_y_plus))
-        if not len(y_plus) or not np.all(np.isfinite(y_plus)):
-            return {}
-        return {"wall_y_plus_median": float(np.median(y_plus)),
-                "wall_y_plus_max": float(y_plus.max())}
 
     def write_fields(self, path) -> None:
         """Velocity and pressure as VTX (ParaView)."""
