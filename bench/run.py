@@ -9,7 +9,7 @@ naca0016: the soft wing's section polar at Re 9.2e4, alpha 0..10 deg, total time
 fsi1: Turek-Hron FSI1 on the default meshes, one core, to |r|/|x~| < 1e-8 with each
 accelerator: coupling iterations and wall time (the median of the repeats; one flow + one solid
 solve per iteration).
-glider: the rigid glider (laminar, Spalding wall function) at 0.50 m/s: the 9-angle polar
+glider: the rigid glider (SST, Spalding wall function) at 0.50 m/s: the 9-angle polar
 -8..8 deg on the coarse preset (target: under 30 minutes on 2 cores), and one angle (6 deg) on
 each further preset given: DOFs, peak memory (summed over ranks) and time per angle.
 The flow cases are single runs (minutes each). Writes OUT/bench.json (OUT/bench_fluid.json,

@@ -28,8 +28,9 @@ iteration, so it is never interpolated (and does not depend on the partition).
 
 Walls: on a resolved wall (strong or Nitsche no-slip, y+ ~ 1) k = 0 and W is the model's
 :meth:`wall_W`. On a wall-function wall (``Wall(tag, "spalding")``, P1 only) the first cell is
-the near-wall layer: k and W at the wall nodes are the model's :meth:`wall_function` values
-for the friction velocity of Spalding's law at y = h_n, updated every iteration.
+the near-wall layer: W at the wall nodes is the model's :meth:`wall_function` value for the
+friction velocity of Spalding's law at y = h_n, updated every iteration, and k has zero flux
+through the wall (no boundary condition).
 """
 
 import logging
@@ -240,8 +241,8 @@ class RANSSolver:
         self._Fw = fem.form(Fw)
         self._Jw = fem.form(ufl.derivative(Fw, self.W))
 
-        # boundary conditions: resolved walls (k = 0, W = W_wall), wall-function walls (k and
-        # W from the wall law's friction velocity, updated every iteration), inflow
+        # boundary conditions: resolved walls (k = 0, W = W_wall), wall-function walls (W
+        # from the wall law's friction velocity, updated every iteration; k free), inflow
         def dofs_of(tags):
             found = [fem.locate_dofs_topological(self.S1, fdim, flow.facet_tags.find(t))
                      for t in tags]
@@ -260,16 +261,15 @@ class RANSSolver:
         self._bcs_W = [fem.dirichletbc(PETSc.ScalarType(self.W_wall), resolved, self.S1),
                        fem.dirichletbc(PETSc.ScalarType(np.log(self.omega_inf)), inflow_dofs,
                                        self.S1)]
-        self._k_wf = self._W_wf = None
+        self._W_wf = None
         if any(b.law == "spalding" for b in walls) and flow.settings.degree != 1:
             raise ParameterError("Wall.law", "spalding", "strong or nitsche walls with RANS "
                                  "on P2 velocities; the wall function is made for P1 (on the "
                                  "TMR plate, y+ 180, P2 gave cf +124 %)")
         if self.mesh.comm.allreduce(len(self._wf_dofs), op=MPI.SUM):
-            self._k_wf, self._W_wf = fem.Function(self.S1), fem.Function(self.S1)
+            self._W_wf = fem.Function(self.S1)
             self._wf_map, self._wf_count = self._wall_function_map(flow)
             self.update_wall_function(flow)
-            self._bcs_k.append(fem.dirichletbc(self._k_wf, self._wf_dofs))
             self._bcs_W.append(fem.dirichletbc(self._W_wf, self._wf_dofs))
         for bc in self._bcs_k:
             bc.set(self.k.x.array)
@@ -319,18 +319,16 @@ class RANSSolver:
         return acc.x.array
 
     def update_wall_function(self, flow) -> None:
-        """Set k and ln omega at the wall-function nodes from the flow's current friction.
+        """Set ln omega at the wall-function nodes from the flow's current friction.
 
         The model's :meth:`wall_function` values of the facets around a node are averaged
         (over the ranks: partial sums of owned facets are added into the owner of the node).
         """
         wf = flow.wall_friction()
-        k_f, omega_f = self.model.wall_function(wf["u_star"], wf["y"], self.nu)
+        omega_f = self.model.wall_function(wf["u_star"], wf["y"], self.nu)
         count = self._wf_count
         hit = count > 0
-        k_sum = self._sum_over_facets(self._wf_map, k_f)
         omega_sum = self._sum_over_facets(self._wf_map, omega_f)
-        self._k_wf.x.array[hit] = k_sum[hit] / count[hit]
         self._W_wf.x.array[hit] = np.log(np.maximum(omega_sum[hit] / count[hit], 1e-300))
 
     def refresh_inflow(self, flow):
@@ -390,7 +388,7 @@ class RANSSolver:
         self.u_lag.interpolate(flow.velocity())
         self.k_n.x.array[:] = self.k.x.array
         self.W_n.x.array[:] = self.W.x.array
-        if self._k_wf is not None:
+        if self._W_wf is not None:
             self.update_wall_function(flow)
         # k
         A, b = self._Ak, self._bk

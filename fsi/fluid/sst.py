@@ -36,8 +36,8 @@ Divided by omega, the omega equation becomes the W equation
 
 Wall values on resolved walls (y+ ~ 1): k = 0, omega = 10 * 6 nu / (beta_1 d_1^2) with d_1
 the first-node wall distance. On wall-function walls (:meth:`KOmegaSST.wall_function`) the
-first cell is the near-wall layer: k and omega at the wall node are the values at the distance
-y of the wall law, from its friction velocity.
+first cell is the near-wall layer: omega at the wall node is the value at the distance y of
+the wall law, from its friction velocity, and k has zero flux through the wall.
 """
 
 import math
@@ -49,8 +49,6 @@ import ufl
 from fsi.data import benchmarks
 from fsi.errors import ParameterError
 
-WALL_Y_PLUS_C = 11.45
-"""y+ where u+ = y+ meets u+ = ln(y+)/kappa + B (kappa 0.41, B 5.5 of the wall law)."""
 _TANH_CAP = 20.0  # tanh(20) = 1 - 8e-18: capping avoids cosh overflow in UFL derivatives
 
 
@@ -194,23 +192,23 @@ class KOmegaSST:
         return math.log(60.0 * nu / (self.c.beta1 * d1**2))
 
     def wall_function(self, u_star, y, nu: float):
-        r"""(k [m^2/s^2], omega [1/s]) at a wall-function node, per friction velocity u_* at y.
+        r"""omega [1/s] at a wall-function node, per friction velocity u_* at the law's y.
 
         Menter's automatic wall treatment blends the viscous-sublayer and log-layer omega,
 
         .. math::
             \omega = \sqrt{\omega_{vis}^2 + \omega_{log}^2},\quad
             \omega_{vis} = \frac{6\nu}{\beta_1 y^2},\quad
-            \omega_{log} = \frac{u_*}{\sqrt{\beta^*}\kappa y},
+            \omega_{log} = \frac{u_*}{\sqrt{\beta^*}\kappa y}.
 
-        and k is the log layer's equilibrium value :math:`u_*^2/\sqrt{\beta^*}`, reduced by
-        :math:`(y^+/y^+_c)^2` below the crossing :math:`y^+_c` = 11.45 of the viscous and the
-        log law (k ~ y^2 in the sublayer). Then nu_t = k / omega = kappa u_* y in the log layer.
+        k has no wall value on these walls: its flux through the wall is zero (the practice of
+        finite-volume wall functions, e.g. OpenFOAM's kqRWallFunction), so it takes the value
+        that production and destruction in the first cell give. Setting k = u_*^2/sqrt(beta*)
+        at the wall nodes was 2-4 % closer to TMR on the flat plate but made the rigid glider
+        at 8 deg cycle without converging (k rose to 6.5 U^2 over the wing's rear half).
         """
         c = self.c
         u_star, y = np.asarray(u_star, dtype=float), np.asarray(y, dtype=float)
         omega_vis = 6.0 * nu / (c.beta1 * y**2)
         omega_log = u_star / (math.sqrt(c.beta_star) * c.kappa * y)
-        y_plus = y * u_star / nu
-        k = u_star**2 / math.sqrt(c.beta_star) * np.minimum(1.0, (y_plus / WALL_Y_PLUS_C) ** 2)
-        return k, np.sqrt(omega_vis**2 + omega_log**2)
+        return np.sqrt(omega_vis**2 + omega_log**2)
