@@ -2,8 +2,8 @@
 
 The paper's scaled-up laboratory glider (hull 0.409 m, span 0.714 m) with the soft wing (NACA
 0016, chord 0.230 m, incidence 0) deformed by its chamber pressure (the solid's profile at each
-inflation), steady flow (laminar, Spalding wall function, coarse preset) for each speed,
-inflation and angle. Each polar is resumable (``fsi glider polar`` underneath): rerunning skips
+inflation), steady flow (k-omega SST with the Spalding wall function by default, coarse preset) for each
+speed, inflation and angle. Each polar is resumable (``fsi glider polar`` underneath): rerunning skips
 what is done. Writes in OUT:
 
 * ``U<speed>/<V>mL/``: the polar of each inflation (glider_polar.csv/json/png, points/);
@@ -15,9 +15,10 @@ what is done. Writes in OUT:
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
   the right wing and -V on the left (full model, both halves meshed).
 
-Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points). The coarse
-paper study's 30 points (every 4 deg) took 3.4 min each on average on 2 cores, from 0.75 min
-for a warm-started angle that converges to 17.5 min for one that fails from all three starts.
+Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points). With SST
+(version 0.4.0, coarse, 2 cores) a warm-started angle takes 1.2-1.5 min. The laminar coarse
+paper study's 30 points (every 4 deg, version 0.2.0) took 3.4 min each on average, up to
+17.5 min for one that failed from all three starts.
 ``fsi study paper`` runs the same study as part of the paper's. Run:
 ``mpiexec -n 2 python demos/soft_wing_glider.py --out results/soft_wing_glider``
 """
