@@ -526,10 +526,11 @@ class IncompressibleFlow:
         the wall, and :math:`\tau_t` as :attr:`Wall.law` says. On a Spalding wall the two
         consistency terms carry the molecular :math:`\nu` instead of :math:`\nu_e`: the wall
         law's :math:`\tau_t (u - g)_t = u_*^2` is the whole turbulent wall stress (a Robin
-        condition), and with the eddy viscosity of the RANS wall function at the wall node
-        (:meth:`fsi.fluid.sst.KOmegaSST.wall_function`, :math:`\kappa u_* y`) the symmetric
-        :math:`\nu_e` terms outweighed the penalty: the SST flat plate on a y+ 50 mesh diverged
-        within 5 pseudo steps, and converged with :math:`\nu` in 49.
+        condition), and with the eddy viscosity of the first cell (about :math:`\kappa u_* y`
+        under the RANS wall function, :meth:`fsi.fluid.sst.KOmegaSST.wall_function`) the
+        symmetric :math:`\nu_e` terms outweighed the penalty: the SST flat plate on a y+ 50
+        mesh diverged within 5 pseudo steps, and converged with :math:`\nu` in 49 (measured
+        with version 0.3.0's k wall value).
         """
         g = self.mesh_velocity
         eps = ufl.sym
