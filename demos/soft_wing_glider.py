@@ -2,9 +2,9 @@
 
 The paper's scaled-up laboratory glider (hull 0.409 m, span 0.714 m) with the soft wing (NACA
 0016, chord 0.230 m, incidence 0) deformed by its chamber pressure (the solid's profile at each
-inflation), steady flow (k-omega SST with the Spalding wall function by default, coarse preset) for each
-speed, inflation and angle. Each polar is resumable (``fsi glider polar`` underneath): rerunning skips
-what is done. Writes in OUT:
+inflation), steady flow (k-omega SST with the Spalding wall function by default, coarse
+preset) for each speed, inflation and angle. Each polar is resumable (``fsi glider polar``
+underneath): rerunning skips what is done. Writes in OUT:
 
 * ``U<speed>/<V>mL/``: the polar of each inflation (glider_polar.csv/json/png, points/);
 * ``efficiency.csv``: speed, inflation, alpha, CL, CD, CM_pitch, eta, converged;

@@ -305,3 +305,16 @@ def test_max_efficiency_gain_only_between_bracketed_maxima():
     # a rigid maximum at the end of the range: no gain of maxima for anyone
     rigid_edge = [_row(0.0, a, eta(a, 12.0, 6.36)) for a in angles] + rows[5:10]
     assert all(math.isnan(t["gain_percent"]) for t in max_efficiency(rigid_edge))
+
+
+@pytest.mark.slow
+def test_sst_coarse_glider_converges_at_8_deg(tmp_path):
+    """The coarse rigid glider with SST at 0.50 m/s converges at 6 deg and, from that flow, at
+    8 deg, with C_L near the 2-rank polar's 0.4766 (k free at the wall-function walls; with
+    the k wall value of version 0.3.0, 8 deg cycled for 200 steps with C_L 0.07-0.58)."""
+    rows = run_glider_polar(GliderCase(aoa_deg=[6.0, 8.0]), tmp_path, comm=MPI.COMM_SELF,
+                            fields=False)
+    assert [r["converged"] for r in rows] == [True, True]
+    assert rows[1]["start_alpha_deg"] == 6.0
+    assert rows[1]["CL"] == pytest.approx(0.4766, rel=0.01)
+    assert rows[1]["CL"] > rows[0]["CL"]

@@ -192,7 +192,7 @@ class KOmegaSST:
         return math.log(60.0 * nu / (self.c.beta1 * d1**2))
 
     def wall_function(self, u_star, y, nu: float):
-        r"""omega [1/s] at a wall-function node, per friction velocity u_* at the law's y.
+        r"""The omega [1/s] of a wall-function node, per friction velocity u_* at the law's y.
 
         Menter's automatic wall treatment blends the viscous-sublayer and log-layer omega,
 

@@ -48,14 +48,17 @@ def deformed_section(volume_mL: float, mesh: str = "coarse", cache: Path | None 
                      comm=MPI.COMM_WORLD) -> Profile:
     """The soft wing's outer profile [m] at an inflation (chamber pressure alone).
 
-    Profiles are cached as JSON in ``cache`` (one file per |V| and solid mesh).
+    Profiles are cached as JSON in ``cache`` (one file per |V| and solid mesh). Rank 0 decides
+    whether the cache has the profile: a rank that looked for a file rank 0 was still writing
+    would otherwise skip the (collective) solid solve the others run.
     """
     check_inflation(volume_mL)
     v = abs(volume_mL)
     path = None if cache is None else Path(cache) / f"section_{v:05.1f}mL_{mesh}.json"
     data = None
-    if path is not None and path.exists():
+    if path is not None and comm.rank == 0 and path.exists():
         data = json.loads(path.read_text())
+    data = comm.bcast(data, root=0)
     if data is None:
         from fsi.coupling.softwing import inflation_pressure_Pa
         from fsi.solid.wing import SoftWingSolid, WingSolidOptions
