@@ -26,6 +26,21 @@ def write_json(path: str | Path, data: dict, comm=MPI.COMM_WORLD) -> None:
         Path(path).write_text(json.dumps(_plain(data), indent=1) + "\n")
 
 
+def read_json(path: str | Path, comm=MPI.COMM_WORLD) -> dict | None:
+    """``path``'s JSON as rank 0 of ``comm`` read it, on every rank (None: missing or bad).
+
+    Ranks that each looked for the file could disagree (one finds a file that another, racing
+    rank 0's write, does not) and then take different, collective branches.
+    """
+    data = None
+    if comm.rank == 0:
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, ValueError):
+            data = None
+    return comm.bcast(data, root=0)
+
+
 def write_csv(path: str | Path, header: list[str], rows: list[list], comm=MPI.COMM_WORLD) -> None:
     """Write rows of numbers as CSV (rank 0 only)."""
     if comm.rank == 0:

@@ -32,7 +32,7 @@ from fsi.glider.flow import (
     save_start,
 )
 from fsi.glider.geometry import GliderDomain, GliderGeometry, GliderMesh, GliderModel, mesh_preset
-from fsi.results import write_csv, write_json
+from fsi.results import read_json, write_csv, write_json
 
 log = logging.getLogger("fsi.glider")
 
@@ -70,12 +70,9 @@ def _keep(last: dict, alpha: float, start) -> None:
             last[side] = start
 
 
-def _load_point(path: Path, digest: str) -> dict | None:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if data.get("hash") != digest or not data.get("row", {}).get("converged"):
+def _load_point(path: Path, digest: str, comm) -> dict | None:
+    data = read_json(path, comm)
+    if data is None or data.get("hash") != digest or not data.get("row", {}).get("converged"):
         return None
     return data
 
@@ -109,8 +106,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     last = {}  # the last converged flow on each side of 0 deg (the start of the next angle)
     for i, alpha in enumerate(angles, 1):
         path = _point_path(out, alpha)
-        point = None if force else comm.bcast(
-            _load_point(path, digest) if comm.rank == 0 else None, root=0)
+        point = None if force else _load_point(path, digest, comm)
         if point is not None:
             rows[alpha] = point["row"]
             log.info("angle %d of %d: alpha %+.1f deg done before (%s)", i, len(angles), alpha,
@@ -118,7 +114,9 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             # its start file is read only if a later angle needs it (the flow an uninterrupted
             # run kept); a point cached without one leaves uniform flow, not an older neighbour
             if case.warm_start:
-                _keep(last, alpha, _start_path(path) if _start_path(path).exists() else None)
+                start = _start_path(path)
+                found = comm.bcast(start.exists() if comm.rank == 0 else None, root=0)
+                _keep(last, alpha, start if found else None)
             continue
         log.info("angle %d of %d: alpha %+.1f deg", i, len(angles), alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,

@@ -9,7 +9,6 @@ symmetry its profile is the mirror image (z -> -z) of the positive one, so diffe
 inflation (+V on the right wing, -V on the left) needs one solid solve per |V|.
 """
 
-import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from mpi4py import MPI
 from fsi.errors import ConvergenceError, ParameterError
 from fsi.geometry.naca import Profile
 from fsi.glider.geometry import GliderGeometry
+from fsi.results import read_json, write_json
 
 log = logging.getLogger("fsi.glider")
 
@@ -48,17 +48,13 @@ def deformed_section(volume_mL: float, mesh: str = "coarse", cache: Path | None 
                      comm=MPI.COMM_WORLD) -> Profile:
     """The soft wing's outer profile [m] at an inflation (chamber pressure alone).
 
-    Profiles are cached as JSON in ``cache`` (one file per |V| and solid mesh). Rank 0 decides
-    whether the cache has the profile: a rank that looked for a file rank 0 was still writing
-    would otherwise skip the (collective) solid solve the others run.
+    Profiles are cached as JSON in ``cache`` (one file per |V| and solid mesh), read by rank 0
+    (:func:`~fsi.results.read_json`: the solid solve on a miss is collective).
     """
     check_inflation(volume_mL)
     v = abs(volume_mL)
     path = None if cache is None else Path(cache) / f"section_{v:05.1f}mL_{mesh}.json"
-    data = None
-    if path is not None and comm.rank == 0 and path.exists():
-        data = json.loads(path.read_text())
-    data = comm.bcast(data, root=0)
+    data = None if path is None else read_json(path, comm)
     if data is None:
         from fsi.coupling.softwing import inflation_pressure_Pa
         from fsi.solid.wing import SoftWingSolid, WingSolidOptions
@@ -73,9 +69,8 @@ def deformed_section(volume_mL: float, mesh: str = "coarse", cache: Path | None 
         prof = wing.deformed_profile()
         data = {"inflation_mL": v, "pressure_Pa": pressure, "solid_mesh": mesh,
                 "upper_m": prof["upper"].tolist(), "lower_m": prof["lower"].tolist()}
-        if path is not None and comm.rank == 0:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(data))
+        if path is not None:
+            write_json(path, data, comm)
         log.info("soft wing %g mL (%.1f kPa): TE at (%.4f, %+.4f) m", v, pressure / 1e3,
                  *np.asarray(data["upper_m"])[-1])
     upper, lower = np.asarray(data["upper_m"]), np.asarray(data["lower_m"])

@@ -34,7 +34,7 @@ from pathlib import Path
 from mpi4py import MPI
 
 import fsi
-from fsi.results import write_json
+from fsi.results import read_json, write_json
 
 log = logging.getLogger("fsi.study")
 
@@ -139,16 +139,6 @@ class Progress(logging.Filter):
         return True
 
 
-def _load(path: Path, comm) -> dict | None:
-    data = None
-    if comm.rank == 0:
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError):
-            data = None
-    return comm.bcast(data, root=0)
-
-
 def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bool = False,
               comm=MPI.COMM_WORLD, progress: Progress | None = None,
               compute: bool = True) -> list[Outcome]:
@@ -171,7 +161,7 @@ def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bo
     outcomes = []
     for case in cases:
         record_path = out / "cases" / case.name / "outcome.json"
-        record = None if force else _load(record_path, comm)
+        record = None if force else read_json(record_path, comm)
         digest = case.hash
         if record is not None and record.get("hash") == digest and not (
                 retry and record.get("status") != "done"):
