@@ -14,7 +14,8 @@ import fsi  # noqa: F401  (dolfinx_solver first)
 from fsi.errors import ParameterError
 from fsi.fluid.benchmarks import manufactured
 from fsi.fluid.walldistance import distance_to_triangles, wall_distance
-from fsi.glider.flow import REJECT_RISE, GliderCase, GliderFlow, resolved_scale
+from fsi.geometry.naca import naca4
+from fsi.glider.flow import REJECT_RISE, GliderCase, GliderFlow, friction_lines, resolved_scale
 from fsi.glider.geometry import (
     HULL,
     INLET,
@@ -26,6 +27,7 @@ from fsi.glider.geometry import (
     GliderDomain,
     GliderGeometry,
     GliderModel,
+    wetted_areas_m2,
 )
 from fsi.glider.polar import run_glider_polar
 
@@ -65,6 +67,39 @@ def test_auto_scale_keeps_the_laboratory_reynolds_number():
     s = resolved_scale(GliderCase(speed_m_s=0.26))
     assert abs(s / (0.409 / 0.213) - 1) < 2e-3
     assert resolved_scale(GliderCase(speed_m_s=0.26, scale=1.0)) == 1.0
+
+
+def test_wetted_areas_match_the_hand_formula():
+    """The OpenCASCADE wetted areas of the default glider against closed forms: hull =
+    ellipsoidal nose + cylinder + cone + base disc - two root footprints; wing = section
+    perimeter x exposed half-span + tip cap (the root meets the cylinder at |y| ~ R)."""
+    g = GliderGeometry()
+    L, R = g.hull_length_m, 0.5 * g.hull_diameter_m
+    a, t, rb = g.nose_fraction * L, g.tail_fraction * L, g.base_diameter_fraction * R
+    th = np.linspace(0.0, 0.5 * math.pi, 20001)
+    x, r = a * (1 - np.cos(th)), R * np.sin(th)
+    nose = np.sum(math.pi * (r[1:] + r[:-1]) * np.hypot(np.diff(x), np.diff(r)))
+    hull_shell = (nose + 2 * math.pi * R * (L - t - a) + math.pi * (R + rb) * math.hypot(t, R - rb)
+                  + math.pi * rb**2)
+    p = naca4(g.wing_section, n=400, chord=g.chord_m)
+    ring = np.vstack([p.upper, p.lower[::-1]])
+    perimeter = np.sum(np.hypot(*np.diff(ring, axis=0).T))
+    section = 0.5 * abs(np.dot(ring[:, 0], np.roll(ring[:, 1], -1))
+                        - np.dot(ring[:, 1], np.roll(ring[:, 0], -1)))
+    areas = wetted_areas_m2(GliderModel(g))
+    assert areas["hull"] == pytest.approx(hull_shell - 2 * section, rel=1e-4)
+    for side in ("wing_right", "wing_left"):
+        assert areas[side] == pytest.approx(perimeter * (0.5 * g.span_m - R) + section,
+                                            rel=3e-3)
+    # Blasius and ITTC-1957 lines on those areas (chord and hull Reynolds numbers)
+    case = GliderCase(speed_m_s=0.50)
+    lines = friction_lines(GliderModel(g), case)
+    wings = areas["wing_right"] + areas["wing_left"]
+    re_c, re_l = 0.50 * g.chord_m / 1e-6, 0.50 * L / 1e-6
+    assert lines["CD_friction_laminar"] == pytest.approx(
+        (1.328 / math.sqrt(re_c) * wings + 1.328 / math.sqrt(re_l) * areas["hull"])
+        / g.reference_area_m2, rel=1e-12)
+    assert lines["CD_friction_laminar"] < lines["CD_friction_turbulent"]
 
 
 def test_wall_distance_3d_exact_on_flat_and_edge_cases():

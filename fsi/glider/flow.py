@@ -64,6 +64,7 @@ from fsi.glider.geometry import (
     GliderModel,
     build_glider,
     mesh_preset,
+    wetted_areas_m2,
 )
 
 log = logging.getLogger("fsi.glider")
@@ -150,6 +151,37 @@ def resolved_scale(case: GliderCase) -> float:
 def reynolds(glider: GliderGeometry, case: GliderCase) -> float:
     """Re = U L / nu on the hull length."""
     return case.speed_m_s * glider.hull_length_m / case.nu_m2_s
+
+
+def friction_lines(model: GliderModel, case: GliderCase) -> dict:
+    r"""Flat-plate skin-friction drag of the glider's wetted areas, laminar and turbulent.
+
+    .. math:: C_{D,f} = \sum_{parts} c_f(Re_\ell)\, S_{wet} / S, \qquad
+              Re_\ell = U \ell / \nu,
+
+    with \ell the part's length along the flow (hull: L; wings: c; fin: its chord), the
+    laminar mean (Blasius) c_f = 1.328 / \sqrt{Re_\ell} and the fully turbulent ITTC-1957
+    line c_f = 0.075 / (\log_{10} Re_\ell - 2)^2. No form factor or pressure drag: the
+    numbers bracket the wall-shear part of C_D (``CD_viscous``) of a flow that is laminar or
+    turbulent from the leading edges.
+
+    Returns:
+        {"wetted_area_m2": {part: S_wet}, "CD_friction_laminar", "CD_friction_turbulent"}.
+    """
+    g = model.glider
+    areas = wetted_areas_m2(model)
+    lengths = {"hull": g.hull_length_m, "wing_right": g.chord_m, "wing_left": g.chord_m,
+               "fin": g.fin_chord_m}
+    lam = turb = 0.0
+    for part, area in areas.items():
+        if part == "total":
+            continue
+        re = case.speed_m_s * lengths[part] / case.nu_m2_s
+        lam += 1.328 / math.sqrt(re) * area
+        turb += 0.075 / (math.log10(re) - 2.0) ** 2 * area
+    S = g.reference_area_m2
+    return {"wetted_area_m2": areas, "CD_friction_laminar": lam / S,
+            "CD_friction_turbulent": turb / S}
 
 
 class GliderFlow:

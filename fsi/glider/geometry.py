@@ -412,11 +412,8 @@ def _classify(gmsh_model, model: GliderModel, box_lo, box_hi) -> dict:
     Box faces by their plane, body parts by where their centre lies in body axes.
     """
     g = model.glider
-    R = 0.5 * g.hull_diameter_m
     tol = 1e-4 * g.hull_length_m  # OCC bounding boxes are padded by the shape tolerance
     groups = {t: [] for t in (INLET, OUTLET, SIDE, TOP_BOTTOM, SYMMETRY, *BODY_TAGS)}
-    a = math.radians(model.alpha_deg)
-    x0 = g.moment_ref
     for _, s in gmsh_model.getEntities(2):
         lo = np.array(gmsh_model.getBoundingBox(2, s)[:3])
         hi = np.array(gmsh_model.getBoundingBox(2, s)[3:])
@@ -433,16 +430,51 @@ def _classify(gmsh_model, model: GliderModel, box_lo, box_hi) -> dict:
                                       or abs(lo[2] - box_hi[2]) < tol):
             groups[TOP_BOTTOM].append(s)
         else:
-            c = np.array(gmsh_model.occ.getCenterOfMass(2, s)) - x0
-            # back to body axes (undo the nose-up pitch)
-            z_body = c[0] * math.sin(a) + c[2] * math.cos(a)
-            if abs(c[1]) > 1.02 * R:
-                groups[WING_RIGHT if c[1] > 0 else WING_LEFT].append(s)
-            elif g.fin and z_body > 1.02 * R and hi[1] - lo[1] < 0.5 * R:
-                groups[FIN].append(s)
-            else:
-                groups[HULL].append(s)
+            groups[_body_part(gmsh_model, g, model.alpha_deg, s)].append(s)
     return groups
+
+
+def _body_part(gmsh_model, g: GliderGeometry, alpha_deg: float, surface: int) -> int:
+    """HULL, WING_RIGHT, WING_LEFT or FIN: the part a body surface belongs to, by its centre."""
+    R = 0.5 * g.hull_diameter_m
+    a = math.radians(alpha_deg)
+    c = np.array(gmsh_model.occ.getCenterOfMass(2, surface)) - g.moment_ref
+    z_body = c[0] * math.sin(a) + c[2] * math.cos(a)  # back to body axes (undo the pitch)
+    bounds = gmsh_model.getBoundingBox(2, surface)
+    if abs(c[1]) > 1.02 * R:
+        return WING_RIGHT if c[1] > 0 else WING_LEFT
+    if g.fin and z_body > 1.02 * R and bounds[4] - bounds[1] < 0.5 * R:
+        return FIN
+    return HULL
+
+
+def wetted_areas_m2(model: GliderModel) -> dict[str, float]:
+    """The wetted area of each part of the whole glider [m^2], from its OpenCASCADE faces.
+
+    The body is fused as for meshing, so the wing roots inside the hull and the hull under
+    the roots are not counted, and the wing tips are; faces are assigned to parts by the rule
+    that tags the mesh. Both wings are counted whether or not ``model.half`` is set.
+
+    Returns:
+        {"hull", "wing_right", "wing_left"[, "fin"], "total"}.
+    """
+    from fsi.geometry.meshing import gmsh_session
+
+    g = model.glider
+    right, left = model.wing_profiles()
+    names = {HULL: "hull", WING_RIGHT: "wing_right", WING_LEFT: "wing_left", FIN: "fin"}
+    with gmsh_session() as gm:
+        occ = gm.occ
+        parts = _hull(occ, g) + _wing(occ, g, right, +1) + _wing(occ, g, left, -1)
+        if g.fin:
+            parts += _fin(occ, g)
+        body, _ = occ.fuse(parts[:1], parts[1:])
+        occ.synchronize()
+        areas = {names[t]: 0.0 for t in BODY_TAGS if t != FIN or g.fin}
+        for _, s in gm.getBoundary(body, oriented=False):
+            areas[names[_body_part(gm, g, 0.0, s)]] += occ.getMass(2, s)
+    areas["total"] = sum(areas.values())
+    return areas
 
 
 def _size_field(gmsh_model, model: GliderModel, mesh: GliderMesh, groups: dict, box_hi):

@@ -27,6 +27,7 @@ from fsi.glider.flow import (
     GliderCase,
     GliderFlow,
     SavedStart,
+    friction_lines,
     resolved_scale,
     reynolds,
     save_start,
@@ -100,6 +101,11 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
              "Re_L %.4g, %s, preset %s, %s model", g.hull_length_m, g.span_m, g.chord_m, scale,
              case.speed_m_s, reynolds(g, case), case.model, case.preset,
              "half" if case.half else "full")
+    lines = friction_lines(GliderModel(g, 0.0, sections=sections, half=case.half,
+                                       domain=domain), case)
+    log.info("flat-plate friction of the %.4g m^2 wetted area: C_D laminar %.4f, turbulent "
+             "%.4f", lines["wetted_area_m2"]["total"], lines["CD_friction_laminar"],
+             lines["CD_friction_turbulent"])
     t0 = time.perf_counter()
     angles = sorted(set(float(a) for a in case.aoa_deg), key=lambda a: (abs(a), a))
     rows = {}
@@ -139,17 +145,19 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         del flow
         gc.collect()  # the meshes that no side keeps
         _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
-                       comm)
+                       lines, comm)
     result = [rows[a] for a in sorted(rows)]
-    _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0, comm)
+    _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
+                   lines, comm)
     return result
 
 
-def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, comm):
+def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines, comm):
     table = [rows[a] for a in sorted(rows)]
     write_csv(out / "glider_polar.csv", COLUMNS, [[r[k] for k in COLUMNS] for r in table], comm)
     write_json(out / "glider_polar.json", {
         "rows": table, "scale": scale, "reynolds_hull": reynolds(g, case),
+        "friction_lines": lines,
         "reference_area_m2": g.reference_area_m2, "reference_chord_m": g.chord_m,
         "reference_span_m": g.span_m, "moment_ref_m": g.moment_ref.tolist(),
         "case": asdict(case), "glider": asdict(g), "domain": asdict(domain),

@@ -1,13 +1,15 @@
 """The study's report: ``report.md`` and a self-contained ``report.html`` (images inline).
 
-Every number comes from a case record of the run (``DIR/cases/*/outcome.json``) or from the
-paper's data file (``fsi/data/paper.json``, with its source); nothing is typed in here. The
-report is a list of blocks (heading, paragraph, table, figure, code) rendered twice, as
-Markdown and as HTML, so the two always say the same. Figures go to ``DIR/figures/``.
+Every number comes from a case record of the run (``DIR/cases/*/outcome.json``, and a glider
+case's resolved geometry in its ``glider_polar.json``) or from the paper's data file
+(``fsi/data/paper.json``, with its source); nothing is typed in here. The report is a list of
+blocks (heading, paragraph, table, figure, code) rendered twice, as Markdown and as HTML, so the
+two always say the same. Figures go to ``DIR/figures/``.
 """
 
 import base64
 import html
+import json
 import math
 import shutil
 from pathlib import Path
@@ -288,7 +290,20 @@ def _scale(v, s=1e3):
     return None if v is None else s * v
 
 
-def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
+def _friction_lines(root: Path, o: Outcome) -> dict | None:
+    """Flat-plate friction lines of a glider case's resolved glider and flow (its JSON)."""
+    from fsi.glider.flow import GliderCase, friction_lines
+    from fsi.glider.geometry import GliderGeometry, GliderModel
+
+    path = root / "cases" / o.name / "glider_polar.json"
+    if not path.exists():
+        return None
+    polar = json.loads(path.read_text())
+    return friction_lines(GliderModel(GliderGeometry(**polar["glider"])),
+                          GliderCase(**polar["case"]))
+
+
+def _glider_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
     gl = _stage(blocks, outcomes, "glider", "3. Rigid glider validation (paper Fig. 7)")
     if not gl:
         return
@@ -297,7 +312,7 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
     paper_cd = exp_cd + g["validation_numbers"]["paper_cfd_mean_CD_overestimate"]
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    rows = []
+    rows, shear_rows = [], []
     polars = {}
     for o in gl:
         speed = float(o.name.split("U")[1])
@@ -313,6 +328,14 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
         cl0 = polars[speed].get(0.0, {}).get("CL")
         cl_top = polars[speed].get(top, {}).get("CL") if top else None
         anti_rel = max(anti) / abs(cl_top) if anti and cl_top else None
+        lines = _friction_lines(root, o)
+        shear0 = polars[speed].get(0.0, {}).get("CD_viscous")
+        if lines and shear0 is not None:
+            shear_rows.append([f"{speed:g}", "wall-shear part of CD(0)",
+                               f"{lines['CD_friction_laminar']:.4f} / "
+                               f"{lines['CD_friction_turbulent']:.4f} (flat-plate laminar / "
+                               "turbulent)", _f(shear0),
+                               f"x{shear0 / lines['CD_friction_turbulent']:.2f} turbulent"])
         rows += [
             [f"{speed:g}", "converged angles", f"{len(o.summary['rows'])}",
              f"{fit['points_converged']}", "-"],
@@ -342,7 +365,7 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
             rows.append([f"{s1:g} vs {s2:g}", "Reynolds similarity: max relative CL, CD "
                          "difference", "< 3 %", _f(100 * d, ".2f", " %"), "-"])
     blocks.append(("table", ["U [m/s]", "quantity", "target / paper", "ours", "difference"],
-                   rows))
+                   rows + shear_rows))
     means = [o.summary["fit"]["CD_mean"] for o in gl if "CD_mean" in o.summary["fit"]]
     over = g["validation_numbers"]["paper_cfd_mean_CD_overestimate"]
     verdict = ""
@@ -352,7 +375,11 @@ def _glider_section(blocks, outcomes, paper, figs: Path) -> None:
                    + ("closer than" if worst < over else "not closer than")
                    + f" the paper's CFD ({over}).")
     blocks.append(("p", f"Paper: {g['validation_result']}.{verdict} Our wall treatment and "
-                   "mesh (README, glider section) set the drag."))
+                   "mesh (README, glider section) set the drag. The flat-plate lines are the "
+                   "skin friction of the glider's wetted area (OpenCASCADE faces) with each "
+                   "part's length (hull, chord): laminar Blasius 1.328/sqrt(Re), fully "
+                   "turbulent ITTC-1957 0.075/(log10 Re - 2)^2; they bracket the wall shear of "
+                   "a flow laminar or turbulent from the leading edges, without form factor."))
     blocks.append(("img", "figures/glider_validation.png", "Rigid glider polars"))
     blocks.append(("code", gl[0].summary.get("command", "")))
 
@@ -486,7 +513,7 @@ def write_report(out: str | Path, outcomes: list[Outcome], study, command: str,
                "case.toml.")]
     _solid_section(blocks, outcomes, paper, out, figs)
     _wing_section(blocks, outcomes, paper, figs)
-    _glider_section(blocks, outcomes, paper, figs)
+    _glider_section(blocks, outcomes, paper, out, figs)
     _soft_section(blocks, outcomes, paper, figs)
     _roll_section(blocks, outcomes, paper, figs)
     blocks.append(("h", 2, "Cases"))
