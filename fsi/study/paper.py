@@ -68,8 +68,10 @@ PRESETS = {
 """Values of the keys a case file leaves out. ``coarse`` runs the soft glider at every
 second angle of the paper's -8..8 deg (its 54 points would take about 2.5 h alone)."""
 
-# expected wall time per case on 2 cores [s] (coarse), used until a case of the stage is timed
-ESTIMATES_S = {"solid": 60.0, "wing": 400.0, "glider": 1800.0, "soft": 1000.0, "roll": 400.0}
+# expected wall time per case on 2 cores [s] (coarse), used until a case of the stage is timed:
+# version 0.4.0 with SST as measured (wing: a 5-inflation angle, 290 s; glider: the 9-angle
+# polar, 1463 s; soft: 5 angles at 69-97 s; roll: one point, 230-370 s)
+ESTIMATES_S = {"solid": 10.0, "wing": 300.0, "glider": 1500.0, "soft": 420.0, "roll": 300.0}
 PRESET_COST = {"tiny": 0.02, "coarse": 1.0, "default": 5.0}
 
 
