@@ -69,9 +69,9 @@ def distance_to_segments(points: np.ndarray, segments: np.ndarray) -> np.ndarray
 
 def wall_triangles(mesh, facet_tags, wall_tags) -> np.ndarray:
     """The wall of a 3D mesh with affine cells as triangles (m, 3, 3), gathered on every rank."""
-    if mesh.geometry.dim != 3 or mesh.geometry.cmap.degree != 1:
+    if mesh.geometry.dim != 3 or mesh.geometry.cmaps[0].degree != 1:
         raise ParameterError("mesh", f"dim {mesh.geometry.dim}, degree "
-                             f"{mesh.geometry.cmap.degree}", "3D with affine (degree 1) cells")
+                             f"{mesh.geometry.cmaps[0].degree}", "3D with affine (degree 1) cells")
     facets = np.concatenate([facet_tags.find(t) for t in wall_tags]).astype(np.int32)
     nodes = dolfinx.mesh.entities_to_geometry(mesh, 2, facets)
     return _unique_simplices(np.concatenate(mesh.comm.allgather(mesh.geometry.x[nodes])))
