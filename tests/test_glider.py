@@ -240,16 +240,35 @@ def test_warm_start_from_the_turned_neighbour_gives_the_same_flow(tmp_path):
             assert abs(warm[key] - cold[key]) < 1e-4 * max(abs(cold[key]), 0.01), key
 
 
-def test_a_resumed_polar_starts_from_the_saved_neighbour(tmp_path):
+def test_sst_warm_start_with_k_and_omega_skips_the_frozen_start(tmp_path):
+    """SST: an angle started from its neighbour's u, p, k and omega converges to the
+    coefficients of a start from the neighbour's u and p alone (SST from its frozen start)
+    in less than half the pseudo steps (tiny mesh: 15 against 54)."""
+    rows = {}
+    for carry in (False, True):
+        case = _tiny_case(model="sst", aoa_deg=[0.0, 2.0], warm_turbulence=carry)
+        rows[carry] = run_glider_polar(case, tmp_path / str(carry), comm=MPI.COMM_SELF,
+                                       fields=False)[1]
+    assert rows[False]["converged"] and rows[True]["converged"]
+    assert rows[True]["start_alpha_deg"] == 0.0
+    assert rows[True]["iterations"] < 0.5 * rows[False]["iterations"]
+    for key in ("CL", "CD", "CM_pitch"):
+        assert abs(rows[True][key] - rows[False][key]) < 1e-4 * max(abs(rows[False][key]),
+                                                                    0.01), key
+
+
+@pytest.mark.parametrize("model", ["laminar", "sst"])
+def test_a_resumed_polar_starts_from_the_saved_neighbour(tmp_path, model):
     """An interrupted polar resumes with the warm start an uninterrupted one had in memory:
-    the converged neighbour's flow read back from its point's start file (another mesh
-    object, the same nodes and values) gives the same iterations and coefficients."""
-    whole = run_glider_polar(_tiny_case(aoa_deg=[0.0, 2.0]), tmp_path / "whole",
+    the converged neighbour's flow (with SST: and its k and omega) read back from its point's
+    start file (another mesh object, the same nodes and values) gives the same iterations and
+    coefficients."""
+    whole = run_glider_polar(_tiny_case(model=model, aoa_deg=[0.0, 2.0]), tmp_path / "whole",
                              comm=MPI.COMM_SELF, fields=False)
-    run_glider_polar(_tiny_case(aoa_deg=[0.0]), tmp_path / "resumed", comm=MPI.COMM_SELF,
-                     fields=False)
-    resumed = run_glider_polar(_tiny_case(aoa_deg=[0.0, 2.0]), tmp_path / "resumed",
-                               comm=MPI.COMM_SELF, fields=False)
+    run_glider_polar(_tiny_case(model=model, aoa_deg=[0.0]), tmp_path / "resumed",
+                     comm=MPI.COMM_SELF, fields=False)
+    resumed = run_glider_polar(_tiny_case(model=model, aoa_deg=[0.0, 2.0]),
+                               tmp_path / "resumed", comm=MPI.COMM_SELF, fields=False)
     assert whole[1]["start_alpha_deg"] == resumed[1]["start_alpha_deg"] == 0.0
     assert resumed[1]["iterations"] == whole[1]["iterations"]
     for key in ("CL", "CD", "CM_pitch"):

@@ -168,6 +168,23 @@ class RANSSolver:
         self.last_update = {"dW": np.inf, "dk": np.inf}
         self.u_lag.interpolate(self.flow.velocity())
 
+    def start_from(self, k: np.ndarray, W: np.ndarray) -> None:
+        """Start from given k and ln(omega) nodal values (a converged neighbour's flow).
+
+        The fields are developed already: no frozen iterations and no eddy-viscosity floor.
+        The wall values are set again and k is clipped at its floor.
+        """
+        self.k.x.array[:] = np.maximum(k, self.k_min)
+        self.W.x.array[:] = W
+        for bc in self._bcs_k:
+            bc.set(self.k.x.array)
+        for bc in self._bcs_W:
+            bc.set(self.W.x.array)
+        self._floor.value = 0.0
+        self._calls = self.settings.frozen_iterations
+        self.last_update = {"dW": np.inf, "dk": np.inf}
+        self.u_lag.interpolate(self.flow.velocity())
+
     # -- set-up ---------------------------------------------------------------------------
 
     def prepare(self, wall_tags: list[int]):

@@ -101,6 +101,10 @@ class GliderCase:
         warm_start: a polar starts each angle from the angle before it on the same side of
             0 deg (its flow turned with the body) if that one converged, else from uniform
             flow.
+        warm_cfl: first pseudo-time CFL number of a warm-started angle, >= 2 (at most
+            cfl_max; a start from uniform flow begins at 2).
+        warm_turbulence: a warm start carries the neighbour's k and omega too (SST), so the
+            angle skips the frozen start and the release of the eddy-viscosity floor.
         retry_diverged: retry a diverged angle once from its start with the CFL cap 10 times
             lower (``steady_with_retry``; costs a second budget of pseudo steps).
     """
@@ -119,6 +123,8 @@ class GliderCase:
     cfl_max: float = 100.0
     cl_tol: float = 1e-4
     warm_start: bool = True
+    warm_cfl: float = 20.0
+    warm_turbulence: bool = True
     retry_diverged: bool = False
 
     def __post_init__(self):
@@ -134,6 +140,7 @@ class GliderCase:
             "max_iterations": (self.max_iterations >= 1, ">= 1"),
             "cfl_max": (self.cfl_max >= 2, ">= 2"),
             "cl_tol": (self.cl_tol > 0, "> 0"),
+            "warm_cfl": (self.warm_cfl >= 2, ">= 2"),
         })
         mesh_preset(self.preset)
 
@@ -242,6 +249,7 @@ class GliderFlow:
                                 krylov_rtol=1e-2)
         self.flow = IncompressibleFlow(self.mesh, self.tags, case.nu_m2_s, boundaries,
                                        settings, turbulence=turbulence)
+        self._cold_settings = settings
         self.restart_from_freestream()
         self._parts = self._part_nodes()
         self.setup_time_s = time.perf_counter() - t0
@@ -261,12 +269,17 @@ class GliderFlow:
     def restart_from_freestream(self) -> None:
         """Uniform flow (U, 0, 0), zero pressure (and SST at its start): the cold start."""
         self.flow.start_uniform((self.case.speed_m_s, 0.0, 0.0))
+        self.flow.settings = self._cold_settings
         self.started_from = None
 
     def start_fields(self) -> tuple:
-        """(alpha [deg], pitch pivot (3,) [m], velocity, pressure): what starts a neighbour."""
+        """What starts a neighbour: alpha [deg], pitch pivot (3,) [m], velocity, pressure.
+
+        The fifth item is (k, ln omega) with SST, else None.
+        """
+        t = self.flow.turbulence
         return (self.model.alpha_deg, self.model.glider.moment_ref, self.flow.velocity(),
-                self.flow.pressure())
+                self.flow.pressure(), None if t is None else (t.k, t.W))
 
     def start_from(self, previous: "GliderFlow | SavedStart") -> None:
         """Start from a neighbour angle's flow, turned with the body, instead of uniform flow.
@@ -275,10 +288,11 @@ class GliderFlow:
         change of pitch, R_y(da) (x' = x cos + z sin, z' = -x sin + z cos: nose up), so that
         the previous body lies on this one, and interpolated onto this mesh (non-matching,
         parallel); points outside the previous box keep the freestream. ``previous`` is left
-        as it was (a 0 deg flow starts both the +2 and the -2 deg angles). Turbulence (SST)
-        starts as from uniform flow.
+        as it was (a 0 deg flow starts both the +2 and the -2 deg angles). With
+        ``case.warm_turbulence`` the neighbour's k and ln omega are interpolated as well (else
+        SST starts as from uniform flow), and the pseudo time starts at ``case.warm_cfl``.
         """
-        alpha_old, x0, u_old, p_old = previous.start_fields()
+        alpha_old, x0, u_old, p_old, turb_old = previous.start_fields()
         V_old, Q_old = u_old.function_space, p_old.function_space
         geometry = V_old.mesh.geometry
         da = math.radians(self.model.alpha_deg - alpha_old)
@@ -298,6 +312,17 @@ class GliderFlow:
         found.interpolate_nonmatching(found_old, cells, to_V)
         p.interpolate_nonmatching(p_old, cells, fem.create_interpolation_data(
             self.flow.Q, Q_old, cells, padding=1e-8))
+        turbulence = self.flow.turbulence
+        carry = turb_old is not None and turbulence is not None and self.case.warm_turbulence
+        if carry:
+            S, S_old = turbulence.S1, turb_old[0].function_space
+            to_S = fem.create_interpolation_data(S, S_old, cells, padding=1e-8)
+            k, W, found_S = fem.Function(S), fem.Function(S), fem.Function(S)
+            k.interpolate_nonmatching(turb_old[0], cells, to_S)
+            W.interpolate_nonmatching(turb_old[1], cells, to_S)
+            ones = fem.Function(S_old)
+            ones.x.array[:] = 1.0
+            found_S.interpolate_nonmatching(ones, cells, to_S)
         geometry.x[:] = x_old
         outside = found.x.array.reshape(-1, 3)[:, 0] < 0.5
         uu = u.x.array.reshape(-1, 3)
@@ -305,11 +330,20 @@ class GliderFlow:
         self.flow.w.x.array[self.flow._V_to_W] = u.x.array
         self.flow.w.x.array[self.flow._Q_to_W] = p.x.array  # 0 where not found
         self.flow.w.x.scatter_forward()
+        if carry:  # after the velocity: the closure's lagged velocity is taken from the flow
+            lost = found_S.x.array < 0.5
+            k.x.array[lost] = turbulence.k_inf
+            W.x.array[lost] = math.log(turbulence.omega_inf)
+            turbulence.start_from(k.x.array, W.x.array)
+        self.flow.settings = replace(self._cold_settings,
+                                     cfl_initial=min(self.case.warm_cfl, self.case.cfl_max))
         self.started_from = alpha_old
         n_out = self.comm.allreduce(int(np.count_nonzero(outside[:self.flow.V.dofmap.index_map
                                                                   .size_local])), op=MPI.SUM)
-        log.info("alpha %+.1f deg starts from the flow at %+.1f deg (%d nodes outside its box "
-                 "take the freestream)", self.model.alpha_deg, alpha_old, n_out)
+        log.info("alpha %+.1f deg starts from the flow at %+.1f deg%s (%d nodes outside its "
+                 "box take the freestream), CFL %g", self.model.alpha_deg, alpha_old,
+                 " with its k and omega" if carry else "", n_out,
+                 self.flow.settings.cfl_initial)
 
     def _part_nodes(self) -> list:
         """(name, coordinates, indices in the mixed state) of the wall nodes of each part.
@@ -396,7 +430,7 @@ class GliderFlow:
         row = self.solve()
         solving = row["wall_time_s"] - self.setup_time_s
         failed_from, restarts = self.started_from, []
-        plain = self.flow.settings
+        plain = self._cold_settings  # the restarts are from uniform flow: CFL from 2
         attempts = [("uniform flow with step rejection", REJECT_RISE)]
         if failed_from is not None:
             attempts.insert(0, ("uniform flow", 0.0))
@@ -464,8 +498,8 @@ class GliderFlow:
 # A polar starts each angle from its neighbour's converged flow. An interrupted polar that
 # resumes has no neighbour in memory, and from uniform flow some angles diverge that converge
 # from their neighbour (coarse, 0.26 m/s after a restart: +-6 deg). So each converged angle
-# also writes its P1 mesh, velocity and pressure (rank 0, nodes by gmsh index), and a
-# resumed polar starts from that file as the uninterrupted one would have from memory.
+# also writes its P1 mesh, velocity, pressure and SST's k and ln omega (rank 0, nodes by gmsh
+# index), and a resumed polar starts from that file as the uninterrupted one would from memory.
 
 
 def _at_nodes(space, f, geo: np.ndarray, n_nodes: int) -> np.ndarray:
@@ -490,16 +524,20 @@ def save_start(flow: GliderFlow, path: Path) -> None:
     n_nodes = mesh.geometry.x.shape[0]
     n_owned = mesh.geometry.index_map().size_local
     ids = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
-    u = _at_nodes(flow.flow.V, flow.flow.velocity(), geo, n_nodes)
-    p = _at_nodes(flow.flow.Q, flow.flow.pressure(), geo, n_nodes)[:, 0]
+    nodal = {"u": _at_nodes(flow.flow.V, flow.flow.velocity(), geo, n_nodes),
+             "p": _at_nodes(flow.flow.Q, flow.flow.pressure(), geo, n_nodes)[:, 0]}
+    turbulence = flow.flow.turbulence
+    if turbulence is not None:
+        nodal["k"] = _at_nodes(turbulence.S1, turbulence.k, geo, n_nodes)[:, 0]
+        nodal["W"] = _at_nodes(turbulence.S1, turbulence.W, geo, n_nodes)[:, 0]
     n_cells = mesh.topology.index_map(3).size_local
-    local = {"id": ids[:n_owned], "x": mesh.geometry.x[:n_owned], "u": u[:n_owned],
-             "p": p[:n_owned], "cells": ids[geo[:n_cells]]}
+    local = {"id": ids[:n_owned], "x": mesh.geometry.x[:n_owned],
+             **{key: v[:n_owned] for key, v in nodal.items()}, "cells": ids[geo[:n_cells]]}
     parts = flow.comm.gather(local, root=0)
     if flow.comm.rank == 0:
         node = np.concatenate([q["id"] for q in parts])
         order = np.argsort(node)
-        data = {k: np.concatenate([q[k] for q in parts])[order] for k in ("x", "u", "p")}
+        data = {k: np.concatenate([q[k] for q in parts])[order] for k in ("x", *nodal)}
         data["cells"] = np.searchsorted(node[order], np.concatenate([q["cells"] for q in parts]))
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.stem + ".tmp.npz")
@@ -512,7 +550,8 @@ def save_start(flow: GliderFlow, path: Path) -> None:
 class SavedStart:
     """A warm start read back from :func:`save_start` (collective).
 
-    The P1 mesh, velocity and pressure of a converged angle, for :meth:`GliderFlow.start_from`.
+    The P1 mesh, velocity, pressure (and SST's k and ln omega) of a converged angle, for
+    :meth:`GliderFlow.start_from`.
     """
 
     def __init__(self, path: Path, comm=MPI.COMM_WORLD):
@@ -534,8 +573,16 @@ class SavedStart:
         wanted = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
         geo = mesh.geometry.dofmaps[0]
         self._u = fem.Function(fem.functionspace(mesh, ("Lagrange", 1, (3,))))
-        self._p = fem.Function(fem.functionspace(mesh, ("Lagrange", 1)))
-        for f, key in ((self._u, "u"), (self._p, "p")):
+        S = fem.functionspace(mesh, ("Lagrange", 1))
+        self._p = fem.Function(S)
+        fields = [(self._u, "u"), (self._p, "p")]
+        # files of laminar flows (and those written before k and omega were kept) have none
+        if comm.bcast(data is not None and "k" in data.files, root=0):
+            self._turb = (fem.Function(S), fem.Function(S))
+            fields += [(self._turb[0], "k"), (self._turb[1], "W")]
+        else:
+            self._turb = None
+        for f, key in fields:
             values = comm.bcast(data[key] if data is not None else None, root=0)
             dofmap, bs = f.function_space.dofmap, f.function_space.dofmap.index_map_bs
             arr = f.x.array.reshape(-1, bs)
@@ -546,7 +593,7 @@ class SavedStart:
         u, p = fem.Function(self._u.function_space), fem.Function(self._p.function_space)
         u.x.array[:] = self._u.x.array
         p.x.array[:] = self._p.x.array
-        return self.alpha_deg, self.moment_ref, u, p
+        return self.alpha_deg, self.moment_ref, u, p, self._turb
 
 
 def peak_memory_mb(comm) -> float:
