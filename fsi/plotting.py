@@ -32,13 +32,16 @@ def plot_curves(path, x, curves: list[dict], xlabel: str, title: str = "") -> No
     """One panel per curve.
 
     Curves are dicts with ``y``, ``ylabel``, optional ``ref_x``, ``ref_y``, ``log``
-    (logarithmic y axis).
+    (logarithmic y axis) and ``hlines`` (a list of (value, label): horizontal lines).
     """
     fig, axes = plt.subplots(1, len(curves), figsize=(4 * len(curves), 3.3))
     for ax, c in zip(axes if len(curves) > 1 else [axes], curves, strict=True):
         ax.plot(x, c["y"], "o-", label=c.get("label", "fsi"))
         if "ref_y" in c:
             ax.plot(c["ref_x"], c["ref_y"], "s--", label=c.get("ref_label", "reference"))
+        for (value, label), style in zip(c.get("hlines", []), (":", "-.", "--"), strict=False):
+            ax.axhline(value, color="grey", ls=style, label=label)
+        if "ref_y" in c or c.get("hlines"):
             ax.legend(fontsize=7)
         if c.get("log"):
             ax.set_yscale("log")

@@ -168,7 +168,7 @@ def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines,
         write_case(out / "case.toml", {"glider_case": case, "glider": g, "domain": domain},
                    {k: [v if isinstance(v, (bool, int)) else float(v) for v in
                         (r[k] for r in table)] for k in COLUMNS})
-        _plot(out / "glider_polar.png", table, case, g)
+        _plot(out / "glider_polar.png", table, case, g, lines)
 
 
 def fit_summary(rows: list[dict]) -> dict:
@@ -189,12 +189,14 @@ def fit_summary(rows: list[dict]) -> dict:
     return out
 
 
-def _plot(path, rows, case, g):
+def _plot(path, rows, case, g, lines):
     from fsi.plotting import plot_curves
 
     a = [r["alpha_deg"] for r in rows]
+    friction = [(lines["CD_friction_turbulent"], "flat-plate friction, turbulent"),
+                (lines["CD_friction_laminar"], "flat-plate friction, laminar")]
     curves = [{"y": [r["CL"] for r in rows], "ylabel": "CL"},
-              {"y": [r["CD"] for r in rows], "ylabel": "CD"},
+              {"y": [r["CD"] for r in rows], "ylabel": "CD", "hlines": friction},
               {"y": [r["CM_pitch"] for r in rows], "ylabel": "CM pitch (nose-up +)"},
               {"y": [r["eta"] for r in rows], "ylabel": "CL/CD"}]
     plot_curves(path, a, curves, "alpha [deg]",
