@@ -20,6 +20,18 @@ def test_soft_wing_serial_and_parallel_agree():
 
 
 @pytest.mark.mpi
+def test_soft_glider_section_is_the_same_on_1_and_2_ranks():
+    """The deformed section the glider meshes is rounded to 1 nm, so the solid's rank-dependent
+    last digits (about 6e-15 m) do not reach gmsh: the profiles are bitwise equal."""
+    from fsi.glider.softwing import deformed_section
+
+    sections = [deformed_section(15.0, "coarse", comm=comm)
+                for comm in (MPI.COMM_WORLD, MPI.COMM_SELF)]
+    for side in ("upper", "lower"):
+        assert np.array_equal(getattr(sections[0], side), getattr(sections[1], side))
+
+
+@pytest.mark.mpi
 def test_laminar_flow_serial_and_parallel_agree():
     """Schaefer-Turek 2D-1 (coarse mesh): cD, cL, delta_p on 1 and 2 ranks agree to 1e-6."""
     from fsi.fluid.benchmarks import CylinderMesh, schaefer_turek_2d1

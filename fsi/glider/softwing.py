@@ -44,6 +44,13 @@ def check_inflation(volume_mL: float, name: str = "inflation_mL") -> None:
                              f"[{-INFLATION_LIMIT_ML:g}, {INFLATION_LIMIT_ML:g}] mL")
 
 
+SECTION_DECIMALS = 9
+"""Deformed sections are rounded to this many decimals of a metre (1 nm on a 0.23 m chord)
+before they are cached and meshed. The same section from 1 and 2 ranks of the solid differs
+by about 6e-15 m, and on the coarse soft glider (15 mL, 4 deg) that gave meshes 144 cells
+apart and C_L 0.1917 against 0.1861."""
+
+
 def deformed_section(volume_mL: float, mesh: str = "coarse", cache: Path | None = None,
                      comm=MPI.COMM_WORLD) -> Profile:
     """The soft wing's outer profile [m] at an inflation (chamber pressure alone).
@@ -67,8 +74,11 @@ def deformed_section(volume_mL: float, mesh: str = "coarse", cache: Path | None 
                 raise ConvergenceError(f"soft wing at {v:g} mL ({pressure:g} Pa): the solid "
                                        f"stopped at {report.steps[-1]}")
         prof = wing.deformed_profile()
+        # rounded: the solid's last digits depend on the number of ranks, and gmsh meshes
+        # the glider differently for coordinates 1e-15 m apart
         data = {"inflation_mL": v, "pressure_Pa": pressure, "solid_mesh": mesh,
-                "upper_m": prof["upper"].tolist(), "lower_m": prof["lower"].tolist()}
+                "upper_m": np.round(prof["upper"], SECTION_DECIMALS).tolist(),
+                "lower_m": np.round(prof["lower"], SECTION_DECIMALS).tolist()}
         if path is not None:
             write_json(path, data, comm)
         log.info("soft wing %g mL (%.1f kPa): TE at (%.4f, %+.4f) m", v, pressure / 1e3,
