@@ -16,7 +16,8 @@ underneath): rerunning skips what is done. Writes in OUT:
   the right wing and -V on the left (full model, both halves meshed).
 
 Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points). With SST
-(version 0.4.0, coarse, 2 cores) a warm-started angle takes 1.1-1.6 min. The laminar coarse
+(version 0.4.2, coarse, 2 cores) a warm-started angle takes 45-79 s, a start from uniform
+flow 82-86 s (0 and 15 mL, 0..10 deg). The laminar coarse
 paper study's 30 points (every 4 deg, version 0.2.0) took 3.4 min each on average, up to
 17.5 min for one that failed from all three starts.
 ``fsi study paper`` runs the same study as part of the paper's. Run:

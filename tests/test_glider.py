@@ -62,6 +62,13 @@ def test_glider_cli_bad_input_exit_2(tmp_path):
         assert "Traceback" not in r.stderr and "not allowed" in r.stderr, r.stderr
 
 
+def test_warm_start_cfl_below_2_is_refused():
+    with pytest.raises(ParameterError, match="glider_case.warm_cfl"):
+        GliderCase(warm_cfl=1.0)
+    # above the cap it is capped, not refused: a case that lowers cfl_max keeps working
+    assert GliderCase(cfl_max=10.0).warm_cfl == 20.0
+
+
 def test_auto_scale_keeps_the_laboratory_reynolds_number():
     """0.26 m/s: the paper's scale-up 0.409 / 0.213 (to 0.2 %)."""
     s = resolved_scale(GliderCase(speed_m_s=0.26))

@@ -159,14 +159,7 @@ class RANSSolver:
         For a restart of the flow from uniform flow.
         """
         self._set_initial_fields()
-        for bc in self._bcs_k:
-            bc.set(self.k.x.array)
-        for bc in self._bcs_W:
-            bc.set(self.W.x.array)
-        self._floor.value = self._floor0
-        self._calls = 0
-        self.last_update = {"dW": np.inf, "dk": np.inf}
-        self.u_lag.interpolate(self.flow.velocity())
+        self._begin(self._floor0, 0)
 
     def start_from(self, k: np.ndarray, W: np.ndarray) -> None:
         """Start from given k and ln(omega) nodal values (a converged neighbour's flow).
@@ -176,12 +169,16 @@ class RANSSolver:
         """
         self.k.x.array[:] = np.maximum(k, self.k_min)
         self.W.x.array[:] = W
+        self._begin(0.0, self.settings.frozen_iterations)
+
+    def _begin(self, floor: float, calls: int) -> None:
+        """The wall values on the current fields, the floor and the outer iterations seen."""
         for bc in self._bcs_k:
             bc.set(self.k.x.array)
         for bc in self._bcs_W:
             bc.set(self.W.x.array)
-        self._floor.value = 0.0
-        self._calls = self.settings.frozen_iterations
+        self._floor.value = floor
+        self._calls = calls
         self.last_update = {"dW": np.inf, "dk": np.inf}
         self.u_lag.interpolate(self.flow.velocity())
 

@@ -310,19 +310,20 @@ class GliderFlow:
         to_V = fem.create_interpolation_data(self.flow.V, V_old, cells, padding=1e-8)
         u.interpolate_nonmatching(u_old, cells, to_V)
         found.interpolate_nonmatching(found_old, cells, to_V)
-        p.interpolate_nonmatching(p_old, cells, fem.create_interpolation_data(
-            self.flow.Q, Q_old, cells, padding=1e-8))
+        # the data depend on the target element's points and the source mesh only, so the
+        # pressure's serve k and ln omega, P1 like it (the glider's flow is P1-P1)
+        to_P1 = fem.create_interpolation_data(self.flow.Q, Q_old, cells, padding=1e-8)
+        p.interpolate_nonmatching(p_old, cells, to_P1)
         turbulence = self.flow.turbulence
         carry = turb_old is not None and turbulence is not None and self.case.warm_turbulence
         if carry:
-            S, S_old = turbulence.S1, turb_old[0].function_space
-            to_S = fem.create_interpolation_data(S, S_old, cells, padding=1e-8)
+            S = turbulence.S1
             k, W, found_S = fem.Function(S), fem.Function(S), fem.Function(S)
-            k.interpolate_nonmatching(turb_old[0], cells, to_S)
-            W.interpolate_nonmatching(turb_old[1], cells, to_S)
-            ones = fem.Function(S_old)
+            k.interpolate_nonmatching(turb_old[0], cells, to_P1)
+            W.interpolate_nonmatching(turb_old[1], cells, to_P1)
+            ones = fem.Function(turb_old[0].function_space)
             ones.x.array[:] = 1.0
-            found_S.interpolate_nonmatching(ones, cells, to_S)
+            found_S.interpolate_nonmatching(ones, cells, to_P1)
         geometry.x[:] = x_old
         outside = found.x.array.reshape(-1, 3)[:, 0] < 0.5
         uu = u.x.array.reshape(-1, 3)

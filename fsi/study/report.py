@@ -1,7 +1,7 @@
 """The study's report: ``report.md`` and a self-contained ``report.html`` (images inline).
 
 Every number comes from a case record of the run (``DIR/cases/*/outcome.json``, and a glider
-case's resolved geometry in its ``glider_polar.json``) or from the paper's data file
+case's flat-plate friction lines in its ``glider_polar.json``) or from the paper's data file
 (``fsi/data/paper.json``, with its source); nothing is typed in here. The report is a list of
 blocks (heading, paragraph, table, figure, code) rendered twice, as Markdown and as HTML, so the
 two always say the same. Figures go to ``DIR/figures/``.
@@ -291,16 +291,11 @@ def _scale(v, s=1e3):
 
 
 def _friction_lines(root: Path, o: Outcome) -> dict | None:
-    """Flat-plate friction lines of a glider case's resolved glider and flow (its JSON)."""
-    from fsi.glider.flow import GliderCase, friction_lines
-    from fsi.glider.geometry import GliderGeometry, GliderModel
-
+    """The flat-plate friction lines a glider case's polar wrote (its glider_polar.json)."""
     path = root / "cases" / o.name / "glider_polar.json"
     if not path.exists():
         return None
-    polar = json.loads(path.read_text())
-    return friction_lines(GliderModel(GliderGeometry(**polar["glider"])),
-                          GliderCase(**polar["case"]))
+    return json.loads(path.read_text()).get("friction_lines")
 
 
 def _glider_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
