@@ -48,7 +48,8 @@ _COARSE = {
     "glider_cfl_max": 100.0,
     "soft_speed_m_s": 0.26,
     "soft_inflations_mL": [0.0, 15.0, 30.0, 60.0, 90.0, 120.0],
-    "soft_aoa_deg": [-8.0, -4.0, 0.0, 4.0, 8.0],
+    # the paper's -8..8 every 4 deg, with 6 and 10 deg to bracket the efficiency peak near 8 deg
+    "soft_aoa_deg": [-8.0, -4.0, 0.0, 4.0, 6.0, 8.0, 10.0],
     "roll_inflations_mL": [30.0, 60.0, 90.0, 120.0],
 }
 
@@ -63,10 +64,12 @@ PRESETS = {
     "coarse": _COARSE,
     "default": _COARSE | {"solid_mesh": "default", "wing_mesh": "default",
                           "glider_preset": "default",
-                          "soft_aoa_deg": _COARSE["glider_aoa_deg"]},
+                          "soft_aoa_deg": _COARSE["glider_aoa_deg"] + [10.0]},
 }
 """Values of the keys a case file leaves out. ``coarse`` runs the soft glider at every
-second angle of the paper's -8..8 deg (its 54 points would take about 2.5 h alone)."""
+second angle of the paper's -8..8 deg (its 54 points would take about 2.5 h alone) and at 6
+and 10 deg: our efficiency peaks near 8 deg, and a maximum is only measured where converged
+neighbours on both sides bracket it (the report's gain of maxima)."""
 
 # expected wall time per case on 2 cores [s] (coarse), used until a case of the stage is timed:
 # version 0.4.0 with SST as measured (wing: a 5-inflation angle, 290 s; glider: the 9-angle
