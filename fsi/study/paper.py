@@ -72,9 +72,10 @@ and 10 deg: our efficiency peaks near 8 deg, and a maximum is only measured wher
 neighbours on both sides bracket it (the report's gain of maxima)."""
 
 # expected wall time per case on 2 cores [s] (coarse), used until a case of the stage is timed:
-# version 0.4.0 with SST as measured (wing: a 5-inflation angle, 290 s; glider: the 9-angle
-# polar, 1463 s; soft: 5 angles at 69-97 s; roll: one point, 230-370 s)
-ESTIMATES_S = {"solid": 10.0, "wing": 300.0, "glider": 1500.0, "soft": 420.0, "roll": 300.0}
+# the 0.4.2 SST study as measured on an idle machine (wing: mean over the 14 angles, 3.7-5.6
+# min for one converging at every inflation; glider: the 9-angle polar, 16.5 and 19.3 min;
+# soft: 6.7-7.7 min for 5 angles; roll: one point, 3.9-4.9 min)
+ESTIMATES_S = {"solid": 10.0, "wing": 190.0, "glider": 1070.0, "soft": 440.0, "roll": 250.0}
 PRESET_COST = {"tiny": 0.02, "coarse": 1.0, "default": 5.0}
 
 
