@@ -60,6 +60,20 @@ def test_cases_are_cached_by_hash_and_failures_recorded(tmp_path):
     assert calls == ["a", "b/c", "d"] and changed[1].summary["y"] == 8.0
 
 
+def test_progress_counts_only_the_cases_to_compute(tmp_path):
+    run_study(_toy_cases([])[2:], tmp_path, comm=MPI.COMM_SELF)  # d is recorded
+    seen = []
+
+    class Watch(Progress):
+        def start(self, index):
+            super().start(index)
+            seen.append(self.text())
+
+    cases = _toy_cases([])
+    run_study(cases, tmp_path, comm=MPI.COMM_SELF, progress=Watch(list(cases)))
+    assert [t.split(" |")[0] for t in seen] == ["[case 1/2 a", "[case 2/2 b/c"]
+
+
 def test_progress_line_on_a_terminal_and_plain_lines_elsewhere():
     from fsi.logs import setup_logging, show_progress
 

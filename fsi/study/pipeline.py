@@ -158,17 +158,25 @@ def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bo
     if len(set(names)) != len(names):
         raise ValueError(f"case names are not unique: {names}")
     progress = progress or Progress(list(cases))
+
+    def reusable(case: Case, record: dict | None) -> bool:
+        return record is not None and record.get("hash") == case.hash and not (
+            retry and record.get("status") != "done")
+
+    # the records first, so that the progress line counts only the cases to compute
+    records = {c.name: None if force else read_json(out / "cases" / c.name / "outcome.json",
+                                                    comm) for c in cases}
+    for case in cases:
+        if reusable(case, records[case.name]):
+            progress.skip(case)
     outcomes = []
     for case in cases:
         record_path = out / "cases" / case.name / "outcome.json"
-        record = None if force else read_json(record_path, comm)
-        digest = case.hash
-        if record is not None and record.get("hash") == digest and not (
-                retry and record.get("status") != "done"):
+        record, digest = records[case.name], case.hash
+        if reusable(case, record):
             outcomes.append(Outcome(case.name, case.stage, record["status"],
                                     record.get("summary", {}), record.get("reason", ""),
                                     record.get("wall_time_s", 0.0), cached=True, hash=digest))
-            progress.skip(case)
             log.info("%s: %s before (%s), skipped", case.name, record["status"],
                      record_path.parent)
             continue
