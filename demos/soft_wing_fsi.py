@@ -10,9 +10,10 @@ both profiles per case in ``profiles/``.
 * default (``make demo``): alpha = 4 deg, 0 / 30 / 60 mL, coarse meshes (about 4 min on 2
   ranks);
 * ``--full``: alpha = 0, 4, 8 deg and 0, 15, 30, 60, 90, 120 mL (the issue's matrix);
-* ``--compare``: constant relaxation, Aitken and IQN-ILS on one case (``--alpha``, default 4
-  deg; ``--inflation``, default 60 mL), the same flow start for each: ``accelerators.json``
-  and ``accelerators.png``;
+* ``--compare``: constant relaxation, Aitken, IQN-ILS, and IQN-ILS reusing the columns of the
+  previous inflations (``--reuse``, ``--min-column``), on one sweep (``--alpha``, default 4
+  deg; ``--inflation``, default 60 mL; ``--runs``: a subset), each from the same flow start:
+  ``accelerators.json`` and ``accelerators.png``;
 * ``--tol`` / ``--flow-tol`` / ``--flow-its``: the coupling tolerance |r|/|x~| (default 1e-3),
   the flow's (CL change over 10 pseudo steps, default 1e-4; CD a tenth of it) and its pseudo
   steps per solve (default 300).
@@ -27,7 +28,6 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from fsi.coupling.accelerators import ACCELERATORS
 from fsi.coupling.softwing import (
     CASE_TABLES,
     SoftWingFSI,
@@ -61,34 +61,74 @@ def table(records) -> str:
     return "\n".join(lines) + "\n"
 
 
-def compare(parts, out: Path, alpha: float = 4.0, volume: float = 60.0) -> dict:
-    """The three accelerators on one case, each from the same flow state."""
+COMPARE = ("constant", "aitken", "iqn-ils", "iqn-ils-reuse")
+"""The --compare runs: IQN-ILS alone in each point, and with the previous points' columns."""
+
+
+def compare(parts, out: Path, alpha: float = 4.0, volumes=(60.0,), reuse: int = 8,
+            min_column_m: float = 1e-5, names=COMPARE) -> dict:
+    """The accelerators on one sweep of inflations, each from the same flow state.
+
+    Every run starts from the converged rigid-wing flow and an undeformed wing and goes
+    through ``volumes`` in order, one coupling window per inflation, as ``fsi couple`` does.
+    ``iqn-ils-reuse`` keeps the columns of the last ``reuse`` windows, except residual
+    differences below ``min_column_m``.
+    """
     comm = MPI.COMM_WORLD
     problem = SoftWingFSI(parts["couple"], parts["mesh"], parts["coupling"], comm)
     problem.flow.set_alpha(alpha)
     problem.flow.converge()
     problem.flow.flow.save_state()  # the converged rigid-wing flow: every run starts here
     start = problem.flow.cl
+    base = parts["coupling"]
+    variants = {"constant": dataclasses.replace(base, accelerator="constant"),
+                "aitken": dataclasses.replace(base, accelerator="aitken"),
+                "iqn-ils": dataclasses.replace(base, accelerator="iqn-ils", reuse=0),
+                "iqn-ils-reuse": dataclasses.replace(base, accelerator="iqn-ils", reuse=reuse,
+                                                     min_column_m=min_column_m)}
     runs = {}
-    for name in ACCELERATORS:
+    for name in names:
+        settings = variants[name]
         problem.flow.flow.restore_state()
         problem.flow.cl = start
-        problem.coupling = dataclasses.replace(parts["coupling"], accelerator=name)
+        problem.coupling = settings
         problem.new_structure()
-        r = problem.run_point(alpha, volume)
-        runs[name] = {"iterations": r["coupling_iterations"], "converged": r["converged"],
-                      "history": r["coupling_history"], "two_way": {
-                          k: r["two_way"][k] for k in ("te_dy_m", "CL", "CD")},
-                      "wall_time_s": r["wall_time_s"]}
-    result = {"alpha_deg": alpha, "inflation_mL": volume, "runs": runs,
-              "fluid_dofs": problem.flow.flow.num_dofs()}
+        points = []
+        for v in volumes:
+            r = problem.run_point(alpha, v)
+            points.append({"inflation_mL": v, "iterations": r["coupling_iterations"],
+                           "converged": r["converged"], "history": r["coupling_history"],
+                           "two_way": {k: r["two_way"][k] for k in ("te_dy_m", "CL", "CD")},
+                           "wall_time_s": r["wall_time_s"]})
+            if not r["converged"]:
+                break
+        runs[name] = {"iterations": sum(p["iterations"] for p in points),
+                      "per_point": [p["iterations"] for p in points],
+                      "converged": len(points) == len(volumes)
+                      and all(p["converged"] for p in points),
+                      "settings": dataclasses.asdict(settings), "points": points,
+                      "wall_time_s": sum(p["wall_time_s"] for p in points)}
+    result = {"alpha_deg": alpha, "inflation_mL": list(volumes), "runs": runs,
+              "fluid_dofs": problem.flow.flow.num_dofs(), "mpi_ranks": comm.size}
+    problem.destroy()
     write_json(out / "accelerators.json", result, comm)
     if comm.rank == 0:
-        plot_histories(out / "accelerators.png", {
-            n: ([h["iteration"] for h in r["history"]], [h["relative"] for h in r["history"]])
-            for n, r in runs.items()}, "coupling iteration", "|r| / |x~|",
-            title=f"soft wing, alpha {alpha:g} deg, {volume:g} mL")
+        curves = {}
+        for name, run in runs.items():
+            rel = [h["relative"] for p in run["points"] for h in p["history"]]
+            curves[f"{name} ({run['iterations']})"] = (list(range(1, len(rel) + 1)), rel)
+        plot_histories(out / "accelerators.png", curves,
+                       "coupling iteration (all points of the sweep)", "|r| / |x~|",
+                       title=f"soft wing, alpha {alpha:g} deg, "
+                             f"{', '.join(f'{v:g}' for v in volumes)} mL")
     return result
+
+
+def _volumes(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ParameterError("--inflation", text, "a,b,c [mL]") from None
 
 
 def main() -> int:
@@ -98,8 +138,16 @@ def main() -> int:
     ap.add_argument("--compare", action="store_true", help="compare the accelerators")
     ap.add_argument("--alpha", type=float, default=4.0,
                     help="angle of attack of --compare [deg] (default 4)")
-    ap.add_argument("--inflation", type=float, default=60.0,
-                    help="inflation of --compare [mL], one of the paper's 0..120 (default 60)")
+    ap.add_argument("--inflation", default="60",
+                    help="inflations of --compare [mL], a,b,c in 0..120, run in this order "
+                         "(default 60)")
+    ap.add_argument("--reuse", type=int, default=8,
+                    help="--compare's iqn-ils-reuse: earlier windows reused (default 8)")
+    ap.add_argument("--min-column", type=float, default=1e-5,
+                    help="--compare's iqn-ils-reuse: smallest residual difference kept as "
+                         "a column [m] (default 1e-5, above the SST load noise)")
+    ap.add_argument("--runs", default=",".join(COMPARE),
+                    help=f"--compare's runs, a subset of {','.join(COMPARE)} (default all)")
     ap.add_argument("--tol", type=float, help="coupling |r|/|x~| to reach (default 1e-3)")
     ap.add_argument("--flow-tol", type=float,
                     help="flow convergence: CL change over 10 steps (default 1e-4; CD: a tenth)")
@@ -118,13 +166,19 @@ def main() -> int:
     if args.flow_its is not None:
         parts["couple"].max_flow_iterations = args.flow_its
     if args.compare:
-        parts["couple"].aoa_deg, parts["couple"].inflation_mL = [args.alpha], [args.inflation]
+        volumes = _volumes(args.inflation)
+        names = args.runs.split(",")
+        if not names or any(n not in COMPARE for n in names):
+            raise ParameterError("--runs", args.runs, f"a subset of {','.join(COMPARE)}")
+        parts["couple"].aoa_deg, parts["couple"].inflation_mL = [args.alpha], volumes
+        dataclasses.replace(parts["coupling"], reuse=args.reuse,
+                            min_column_m=args.min_column)  # checks both
     parts["coupling"].__post_init__()
     parts["couple"].__post_init__()  # also checks --alpha / --inflation
     if args.compare:
-        res = compare(parts, out, args.alpha, args.inflation)
+        res = compare(parts, out, args.alpha, volumes, args.reuse, args.min_column, names)
         if MPI.COMM_WORLD.rank == 0:
-            print({n: r["iterations"] for n, r in res["runs"].items()})
+            print({n: (r["iterations"], r["per_point"]) for n, r in res["runs"].items()})
         return 0 if all(r["converged"] for r in res["runs"].values()) else 3
     if not args.full:
         parts["couple"].aoa_deg = [4.0]

@@ -104,6 +104,26 @@ def test_iqn_ils_zero_start_and_filter():
     assert acc.columns_used == 1 and acc.columns_dropped == 1
 
 
+def test_iqn_ils_keeps_no_column_below_the_floor():
+    # x0 = 0 -> x~ = (1, 0): first step 0.5 * r = (0.5, 0)
+    # x1 = (0.5, 0) -> x~ = (1, 0.01): r1 = (0.5, 0.01), |r1 - r0| = |(-0.5, 0.01)| > 0.1: kept
+    acc = IQNILS(omega=0.5, min_column_norm=0.1)
+    x1 = acc.update(np.zeros(2), np.array([1.0, 0.0]))
+    x2 = acc.update(x1, np.array([1.0, 0.01]))
+    assert acc.columns_used == 1
+    # a difference of norm 0.02 < 0.1 is not kept: the step uses the one column only,
+    # alpha = -(V . r2) / |V|^2 with V = (-0.5, 0.01), W = (0, 0.01)
+    r1, r2 = np.array([1.0, 0.01]) - x1, np.array([0.52, 0.0])
+    assert np.linalg.norm(r2 - r1) < 0.1
+    xt = x2 + r2
+    x3 = acc.update(x2, xt)
+    V, W = np.array([-0.5, 0.01]), np.array([0.0, 0.01])
+    assert acc.columns_used == 1
+    assert np.allclose(x3, xt + W * (-(V @ r2) / (V @ V)))
+    with pytest.raises(ParameterError, match="min_column_m"):
+        CouplingSettings(min_column_m=-1.0)
+
+
 def test_aitken_beats_constant_on_a_toy_map():
     A = np.diag([-0.9, 0.5])
     S = lambda x: A @ x + 1.0  # noqa: E731

@@ -19,7 +19,10 @@ same steps. An accelerator never decides convergence (see :mod:`fsi.coupling.con
   :math:`W = [\Delta\tilde{\mathbf x}_i]` (newest first, earlier windows reused), solve
   :math:`\min_\alpha|V\alpha + \mathbf r_k|` by a QR decomposition that drops columns
   nearly dependent on the newer ones, then :math:`\mathbf x_{k+1} = \tilde{\mathbf x}_k +
-  W\alpha`. With no columns yet (first iteration) it relaxes by :math:`\omega_0`.
+  W\alpha`. With no columns yet (first iteration) it relaxes by :math:`\omega_0`. A pair whose
+  :math:`|\Delta\mathbf r_i|` is below a floor is not kept: solvers converged to a tolerance
+  give residual differences at that level that are noise, and a noise column reused in a later
+  window points its quasi-Newton step in a random direction.
 """
 
 import abc
@@ -125,14 +128,19 @@ class IQNILS(Accelerator):
         filter_eps: a column is dropped when its part orthogonal to the newer columns is smaller
             than ``filter_eps`` times its norm (QR2-type filter), (0, 1).
         max_columns: most difference columns kept, >= 1.
+        min_column_norm: residual differences with a smaller norm (units of x) are not kept,
+            >= 0 (0: all are kept).
     """
 
     name = "iqn-ils"
 
     def __init__(self, omega: float = 0.5, reuse: int = 8, filter_eps: float = 1e-2,
-                 max_columns: int = 100, comm: MPI.Comm = MPI.COMM_WORLD):
+                 max_columns: int = 100, min_column_norm: float = 0.0,
+                 comm: MPI.Comm = MPI.COMM_WORLD):
         super().__init__(comm)
         _check_omega("coupling.omega", omega)
+        if min_column_norm < 0:
+            raise ParameterError("coupling.min_column_m", min_column_norm, ">= 0")
         if reuse < 0:
             raise ParameterError("coupling.reuse", reuse, ">= 0")
         if not 0.0 < filter_eps < 1.0:
@@ -140,6 +148,7 @@ class IQNILS(Accelerator):
         if max_columns < 1:
             raise ParameterError("coupling.max_columns", max_columns, ">= 1")
         self.omega0, self.reuse, self.eps, self.max_columns = omega, reuse, filter_eps, max_columns
+        self.min_column_norm = min_column_norm
         self.omega = omega
         self._V: list[np.ndarray] = []  # this window, newest first
         self._W: list[np.ndarray] = []
@@ -187,8 +196,10 @@ class IQNILS(Accelerator):
         r = x_tilde - x
         if self._last is not None:
             r_prev, xt_prev = self._last
-            self._V.insert(0, r - r_prev)
-            self._W.insert(0, x_tilde - xt_prev)
+            dr = r - r_prev
+            if norm(dr, self.comm) >= self.min_column_norm:
+                self._V.insert(0, dr)
+                self._W.insert(0, x_tilde - xt_prev)
         self._last = (r.copy(), x_tilde.copy())
         V, W = self._columns()
         if not V:
@@ -230,6 +241,9 @@ class CouplingSettings:
             IQN-ILS's first step.
         reuse: IQN-ILS: earlier windows whose columns are reused, >= 0.
         filter_eps: IQN-ILS: QR filter limit, (0, 1).
+        min_column_m: IQN-ILS: residual differences smaller than this [m] (2-norm over the
+            interface dofs) are not kept as columns, >= 0 (0: all kept); set it above the
+            noise of the solvers' converged loads.
         max_iterations: coupling iterations per window, >= 1.
         rel_tol: converged when |x_tilde - x| / |x_tilde| < rel_tol, in (0, 1).
         abs_tol: or when |x_tilde - x| < abs_tol [m] (2-norm over the interface dofs),
@@ -240,6 +254,7 @@ class CouplingSettings:
     omega: float = 0.5
     reuse: int = 8
     filter_eps: float = 1e-2
+    min_column_m: float = 0.0
     max_iterations: int = 50
     rel_tol: float = 1e-8
     abs_tol: float = 0.0
@@ -250,6 +265,7 @@ class CouplingSettings:
             "omega": (0.0 < self.omega <= 1.0, "(0, 1]"),
             "reuse": (self.reuse >= 0, ">= 0"),
             "filter_eps": (0.0 < self.filter_eps < 1.0, "(0, 1)"),
+            "min_column_m": (self.min_column_m >= 0.0, ">= 0 m"),
             "max_iterations": (self.max_iterations >= 1, ">= 1"),
             "rel_tol": (0.0 < self.rel_tol < 1.0, "(0, 1)"),
             "abs_tol": (self.abs_tol >= 0.0, ">= 0 m"),
@@ -261,4 +277,5 @@ class CouplingSettings:
             return ConstantRelaxation(self.omega, comm)
         if self.accelerator == "aitken":
             return Aitken(self.omega, comm=comm)
-        return IQNILS(self.omega, self.reuse, self.filter_eps, comm=comm)
+        return IQNILS(self.omega, self.reuse, self.filter_eps,
+                      min_column_norm=self.min_column_m, comm=comm)
