@@ -12,6 +12,7 @@ underneath): rerunning skips what is done. Writes in OUT:
   parabolic peak where the best point is bracketed by converged neighbours, and the gain over
   the rigid (0 mL) wing (``fsi.glider.softwing.max_efficiency``);
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
+  with several speeds also ``efficiency_speeds.png``, one panel per speed;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
   the right wing and -V on the left (full model, both halves meshed).
 
@@ -40,6 +41,7 @@ from fsi.glider.softwing import (
     check_inflation,
     max_efficiency,
     plot_by_inflation,
+    plot_by_speed,
     roll_point,
     soft_polar,
 )
@@ -125,6 +127,9 @@ def main(argv=None) -> int:
                               f"soft-wing glider, U = {s:g} m/s")
             plot_by_inflation(out / f"pitch_U{s:g}.png", at, "CM_pitch",
                               "CM pitch (nose-up +)", f"soft-wing glider, U = {s:g} m/s")
+        if len(speeds) > 1:
+            plot_by_speed(out / "efficiency_speeds.png", rows, "eta", "CL/CD",
+                          "soft-wing glider: L/D at each speed")
         if roll_rows:
             from fsi.plotting import plot_curves
 

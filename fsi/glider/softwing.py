@@ -223,6 +223,17 @@ def max_efficiency(rows: list[dict]) -> list[dict]:
     return out
 
 
+def _curves_by_inflation(ax, rows: list[dict], key: str) -> None:
+    for v in sorted({r["inflation_mL"] for r in rows}):
+        pts = sorted((r for r in rows if r["inflation_mL"] == v and r["converged"]),
+                     key=lambda r: r["alpha_deg"])
+        ax.plot([r["alpha_deg"] for r in pts], [r[key] for r in pts], "o-", ms=4,
+                label=f"{v:g} mL")
+    ax.set_xlabel("alpha [deg]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def plot_by_inflation(path, rows: list[dict], key: str, ylabel: str, title: str) -> None:
     """One curve per inflation of ``key`` against alpha (rank 0)."""
     import matplotlib
@@ -231,16 +242,29 @@ def plot_by_inflation(path, rows: list[dict], key: str, ylabel: str, title: str)
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    for v in sorted({r["inflation_mL"] for r in rows}):
-        pts = sorted((r for r in rows if r["inflation_mL"] == v and r["converged"]),
-                     key=lambda r: r["alpha_deg"])
-        ax.plot([r["alpha_deg"] for r in pts], [r[key] for r in pts], "o-", ms=4,
-                label=f"{v:g} mL")
-    ax.set_xlabel("alpha [deg]")
+    _curves_by_inflation(ax, rows, key)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_by_speed(path, rows: list[dict], key: str, ylabel: str, title: str) -> None:
+    """One panel per speed (shared axes), one curve per inflation of ``key`` (rank 0)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    speeds = sorted({r["speed_m_s"] for r in rows})
+    fig, axes = plt.subplots(1, len(speeds), figsize=(3.3 * len(speeds), 3.6), sharey=True,
+                             squeeze=False)
+    for ax, u in zip(axes[0], speeds, strict=True):
+        _curves_by_inflation(ax, [r for r in rows if r["speed_m_s"] == u], key)
+        ax.set_title(f"U = {u:.2f} m/s", fontsize=9)
+    axes[0][0].set_ylabel(ylabel)
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
