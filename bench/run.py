@@ -105,7 +105,9 @@ def glider(out: Path, presets: list[str]) -> None:
     for preset in presets:
         angles = [-8.0, -6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0, 8.0] if preset == "coarse" \
             else [6.0]
-        case = GliderCase(preset=preset, aoa_deg=angles)
+        # beyond coarse the flow's LU factors go to disk: the fine preset does not fit in
+        # core on a 24 GB machine with 2 ranks (the numbers are the same)
+        case = GliderCase(preset=preset, aoa_deg=angles, out_of_core=preset != "coarse")
         t0 = time.perf_counter()
         rows = run_glider_polar(case, out / f"glider_{preset}", force=True, fields=False)
         res[preset] = {
@@ -113,7 +115,7 @@ def glider(out: Path, presets: list[str]) -> None:
             "num_dofs": rows[0]["num_dofs"], "num_cells": rows[0]["num_cells"],
             "peak_memory_MB": max(r["peak_memory_MB"] for r in rows),
             "time_per_angle_s": [r["wall_time_s"] for r in rows],
-            "converged": [r["converged"] for r in rows],
+            "converged": [r["converged"] for r in rows], "out_of_core": case.out_of_core,
             "target_s": 1800.0 if preset == "coarse" else None}
         if MPI.COMM_WORLD.rank == 0:
             r = res[preset]

@@ -68,12 +68,15 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default="coarse")
     ap.add_argument("--model", default="sst", help="sst (default) or laminar")
     ap.add_argument("--cfl-max", type=float, default=100.0, help="pseudo-time CFL cap")
+    ap.add_argument("--out-of-core", action="store_true", help="the flow's LU factors on "
+                    "disk (MUMPS): same numbers, under half the memory (default/fine presets)")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     setup_logging(-1 if args.quiet else 0)
     comm = MPI.COMM_WORLD
     out = Path(args.out)
-    run = SoftGliderRun(preset=args.preset, model=args.model, cfl_max=args.cfl_max)
+    run = SoftGliderRun(preset=args.preset, model=args.model, cfl_max=args.cfl_max,
+                        out_of_core=args.out_of_core)
     try:
         speeds = _floats(args.speed, "--speed")
         volumes = _floats(args.inflation, "--inflation")

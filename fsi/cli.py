@@ -278,6 +278,7 @@ def _glider(args) -> int:
     overrides = {"preset": args.preset, "speed_m_s": args.speed, "model": args.model,
                  "scale": args.scale, "max_iterations": args.max_it, "cfl_max": args.cfl_max,
                  "half": None if args.full is None else not args.full,
+                 "out_of_core": args.out_of_core,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(case, overrides)
     _override(glider, {"span_m": args.span, "chord_m": args.chord,
@@ -400,6 +401,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 200)")
     p.add_argument("--cfl-max", type=float, help="pseudo-time CFL cap, >= 2 (default 100; "
                    "10-20 where the default diverges)")
+    p.add_argument("--out-of-core", action=argparse.BooleanOptionalAction, default=None,
+                   help="keep the flow's LU factors on disk (MUMPS, $MUMPS_OOC_TMPDIR or "
+                   "/tmp): same numbers, under half the memory; for the fine preset")
     p.add_argument("--force", action="store_true", help="recompute angles already done")
     p.add_argument("--case", help="case file (TOML, tables [glider_case], [glider], "
                    "[domain]); the resolved case is written to OUT/case.toml")

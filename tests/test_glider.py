@@ -161,6 +161,27 @@ def test_tiny_glider_mesh_and_loads():
     assert again["CL"] == pytest.approx(row["CL"], rel=1e-10, abs=1e-14)
 
 
+def test_out_of_core_factors_give_the_same_flow_and_keep_the_cache(tmp_path):
+    """MUMPS's out-of-core LU (the factors on disk) is the same factorisation: the same pseudo
+    steps and coefficients as in core; the option survives a reset of the factorisations,
+    and a polar resumed out of core reuses the points computed in core."""
+    case = _tiny_case(aoa_deg=[4.0])
+    rows = run_glider_polar(case, tmp_path, comm=MPI.COMM_SELF, fields=False)
+    point = next((tmp_path / "points").glob("*.json"))
+    stamp = point.stat().st_mtime_ns
+    ooc = _tiny_case(aoa_deg=[4.0], out_of_core=True)
+    run_glider_polar(ooc, tmp_path, comm=MPI.COMM_SELF, fields=False)
+    assert point.stat().st_mtime_ns == stamp
+    flow = GliderFlow(GliderModel(GliderGeometry(), 4.0), ooc, MPI.COMM_SELF)
+    flow.flow.reset_factorisations()
+    assert flow.flow.ksp.getPC().getFactorMatrix().getMumpsIcntl(22) == 1
+    row = flow.solve()
+    assert flow.flow.ksp.getPC().getFactorMatrix().getMumpsIcntl(22) == 1
+    assert row["iterations"] == rows[0]["iterations"]
+    for key in ("CL", "CD", "CM_pitch"):
+        assert row[key] == pytest.approx(rows[0][key], rel=1e-9), key
+
+
 def test_reynolds_similarity_of_scaled_gliders():
     """The 0.213 m glider at 0.50 m/s and the x1.923 one at 0.26 m/s (same Re) give the same
     coefficients (acceptance: 3 %; the discrete problems are similar, so far closer)."""

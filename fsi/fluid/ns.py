@@ -111,6 +111,11 @@ class FlowSettings:
         quadrature_degree: quadrature degree of all integrals; 0 means 2 * degree + 1 (exact
             for the Galerkin convection term on affine cells; the stabilisation terms are not
             polynomial, and without a fixed degree UFL's estimate makes assembly slow).
+        lu_out_of_core: MUMPS writes the flow's LU factors to disk (ICNTL(22) = 1, in
+            ``$MUMPS_OOC_TMPDIR``, else ``/tmp``) and keeps only the active fronts in memory.
+            The solution is the same; on the default glider preset (192 076 DOFs, 2 ranks, 8
+            pseudo steps) the summed peak memory was 2.3 GB against 5.1 GB in core, in 102 s
+            against 106 s.
     """
 
     degree: int = 2
@@ -134,6 +139,7 @@ class FlowSettings:
     lagged_step: str = "krylov"
     krylov_rtol: float = 1e-3
     krylov_max_it: int = 30
+    lu_out_of_core: bool = False
 
     def __post_init__(self):
         checks = {
@@ -658,6 +664,14 @@ class IncompressibleFlow:
             ksp.setType("preonly")
         ksp.setFromOptions()
         self.ksp = ksp
+        self._configure_factor()
+
+    def _configure_factor(self) -> None:
+        """MUMPS options of the flow's LU that the settings choose (again after a reset)."""
+        if self.settings.lu_out_of_core:
+            pc = self.ksp.getPC()
+            pc.setFactorSetUpSolverType()
+            pc.getFactorMatrix().setMumpsIcntl(22, 1)
 
     # -- nonlinear iteration --------------------------------------------------------------
 
@@ -735,6 +749,7 @@ class IncompressibleFlow:
         """
         self.ksp.reset()
         self.ksp.setOperators(self.A)
+        self._configure_factor()
         if self.turbulence is not None:
             self.turbulence.reset_factorisations()
 

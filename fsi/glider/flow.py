@@ -107,6 +107,9 @@ class GliderCase:
             angle skips the frozen start and the release of the eddy-viscosity floor.
         retry_diverged: retry a diverged angle once from its start with the CFL cap 10 times
             lower (``steady_with_retry``; costs a second budget of pseudo steps).
+        out_of_core: the flow's LU factors on disk (``FlowSettings.lu_out_of_core``): the same
+            numbers in less than half the memory; what lets the ``fine`` preset run on a
+            24 GB machine with 2 ranks. Not part of the resume hash.
     """
 
     speed_m_s: float = 0.50
@@ -126,6 +129,7 @@ class GliderCase:
     warm_cfl: float = 20.0
     warm_turbulence: bool = True
     retry_diverged: bool = False
+    out_of_core: bool = False
 
     def __post_init__(self):
         check_ranges("glider_case", self, {
@@ -246,7 +250,7 @@ class GliderFlow:
         settings = FlowSettings(degree=1, cfl_initial=2.0, cfl_growth=1.1, cfl_max=case.cfl_max,
                                 lag_tau=True, steady_rtol=1e-8, divergence_factor=1e6,
                                 steady_max_it=case.max_iterations, jacobian_lag=6,
-                                krylov_rtol=1e-2)
+                                krylov_rtol=1e-2, lu_out_of_core=case.out_of_core)
         self.flow = IncompressibleFlow(self.mesh, self.tags, case.nu_m2_s, boundaries,
                                        settings, turbulence=turbulence)
         self._cold_settings = settings

@@ -40,12 +40,17 @@ log = logging.getLogger("fsi.glider")
 CASE_TABLES = {"glider_case": GliderCase, "glider": GliderGeometry, "domain": GliderDomain}
 
 
+NOT_HASHED = ("aoa_deg", "out_of_core")
+"""Case fields a point does not depend on: its angle is the point's own, and the out-of-core
+factorisation gives the same numbers as the in-core one."""
+
+
 def case_hash(glider: GliderGeometry, domain: GliderDomain, mesh: GliderMesh,
               case: GliderCase, sections=None) -> str:
     """Hash of everything a point depends on except its angle (and the code version)."""
     key = {"fsi": fsi.__version__, "glider": asdict(glider), "domain": asdict(domain),
            "mesh": asdict(mesh),
-           "case": {k: v for k, v in asdict(case).items() if k != "aoa_deg"},
+           "case": {k: v for k, v in asdict(case).items() if k not in NOT_HASHED},
            "sections": None if sections is None else [
                np.round(np.vstack([p.upper, p.lower]), 12).tolist() for p in sections]}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]

@@ -101,6 +101,7 @@ class SoftGliderRun:
         cfl_max: pseudo-time CFL cap (see GliderCase).
         max_iterations: pseudo time steps per angle.
         solid_mesh: solid mesh preset of the deformed sections (coarse|default|fine).
+        out_of_core: the flow's LU factors on disk (see GliderCase).
     """
 
     preset: str = "coarse"
@@ -108,6 +109,7 @@ class SoftGliderRun:
     cfl_max: float = 100.0
     max_iterations: int = 200
     solid_mesh: str = "coarse"
+    out_of_core: bool = False
 
     def case(self, speed_m_s: float, **kw):
         """The GliderCase of the scaled-up soft glider at a speed."""
@@ -115,7 +117,8 @@ class SoftGliderRun:
 
         return GliderCase(speed_m_s=speed_m_s, scale=SOFT_SCALE, preset=self.preset,
                           model=self.model, cfl_max=self.cfl_max,
-                          max_iterations=self.max_iterations, **kw)
+                          max_iterations=self.max_iterations, out_of_core=self.out_of_core,
+                          **kw)
 
 
 EFFICIENCY_KEYS = ("alpha_deg", "CL", "CD", "CM_pitch", "eta", "converged", "iterations",
