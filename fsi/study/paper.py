@@ -280,7 +280,8 @@ def _glider_cases(study: PaperStudy, comm) -> list[Case]:
         case = GliderCase(speed_m_s=speed, aoa_deg=list(study.glider_aoa_deg),
                           preset=study.glider_preset, model=study.glider_model,
                           max_iterations=study.glider_max_iterations,
-                          cfl_max=study.glider_cfl_max)
+                          cfl_max=study.glider_cfl_max,
+                          out_of_core=study.glider_preset in ("default", "fine"))
 
         def run(directory: Path, force: bool, case=case) -> dict:
             rows = run_glider_polar(case, directory, force=force, comm=comm, fields=False)
@@ -289,7 +290,9 @@ def _glider_cases(study: PaperStudy, comm) -> list[Case]:
                     "command": f"fsi glider polar --case {directory}/case.toml "
                                f"--out {directory}"}
 
-        inputs = {"case": dataclasses.asdict(case), "glider": dataclasses.asdict(
+        # the out-of-core LU gives the same numbers: not an input of the result
+        inputs = {"case": {k: v for k, v in dataclasses.asdict(case).items()
+                           if k != "out_of_core"}, "glider": dataclasses.asdict(
             GliderGeometry()), "domain": dataclasses.asdict(GliderDomain())}
         cases.append(Case(f"glider/U{speed:.2f}", "glider", inputs, run,
                           _estimate(study, "glider", len(study.glider_aoa_deg) / 9)))
@@ -302,7 +305,13 @@ def _soft_run(study: PaperStudy):
     return SoftGliderRun(preset=study.glider_preset, model=study.glider_model,
                          cfl_max=study.glider_cfl_max,
                          max_iterations=study.glider_max_iterations,
-                         solid_mesh=study.solid_mesh)
+                         solid_mesh=study.solid_mesh,
+                         out_of_core=study.glider_preset in ("default", "fine"))
+
+
+def _run_inputs(run) -> dict:
+    """The soft glider's settings a result depends on (not the out-of-core LU)."""
+    return {k: v for k, v in dataclasses.asdict(run).items() if k != "out_of_core"}
 
 
 def _soft_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
@@ -321,7 +330,7 @@ def _soft_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
                                f"--preset {run_opts.preset} --model {run_opts.model} "
                                f"--out DIR"}
 
-        inputs = {"run": dataclasses.asdict(run_opts), "speed_m_s": speed, "inflation_mL": v,
+        inputs = {"run": _run_inputs(run_opts), "speed_m_s": speed, "inflation_mL": v,
                   "aoa_deg": list(study.soft_aoa_deg)}
         cases.append(Case(f"soft/U{speed:.2f}_{v:05.1f}mL", "soft", inputs, run,
                           _estimate(study, "soft", len(study.soft_aoa_deg) / 5)))
@@ -340,7 +349,7 @@ def _roll_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
                     f"soft_wing_glider.py --speed {speed:g} --inflation 0 --aoa 0 --roll {v:g} "
                     f"--preset {run_opts.preset} --model {run_opts.model} --out DIR"}
 
-        inputs = {"run": dataclasses.asdict(run_opts), "speed_m_s": speed,
+        inputs = {"run": _run_inputs(run_opts), "speed_m_s": speed,
                   "delta_inflation_mL": v}
         cases.append(Case(f"roll/U{speed:.2f}_{v:05.1f}mL", "roll", inputs, run,
                           _estimate(study, "roll")))
