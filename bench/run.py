@@ -98,16 +98,15 @@ def naca0016(out: Path) -> dict:
 
 
 def glider(out: Path, presets: list[str]) -> None:
-    from fsi.glider.flow import GliderCase
+    from fsi.glider.flow import OUT_OF_CORE_PRESETS, GliderCase
     from fsi.glider.polar import run_glider_polar
 
     res = {"machine": _machine()}
     for preset in presets:
         angles = [-8.0, -6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0, 8.0] if preset == "coarse" \
             else [6.0]
-        # beyond coarse the flow's LU factors go to disk: the fine preset does not fit in
-        # core on a 24 GB machine with 2 ranks (the numbers are the same)
-        case = GliderCase(preset=preset, aoa_deg=angles, out_of_core=preset != "coarse")
+        case = GliderCase(preset=preset, aoa_deg=angles,
+                          out_of_core=preset in OUT_OF_CORE_PRESETS)
         t0 = time.perf_counter()
         rows = run_glider_polar(case, out / f"glider_{preset}", force=True, fields=False)
         res[preset] = {

@@ -149,6 +149,15 @@ class GliderCase:
         mesh_preset(self.preset)
 
 
+SOLVER_ONLY = ("out_of_core",)
+"""Case fields that change how a point is computed, not its numbers: left out of the hashes
+that decide whether a cached result is still valid."""
+
+OUT_OF_CORE_PRESETS = ("default", "fine")
+"""Mesh presets whose flow LU the bench and the study keep on disk (the fine one does not fit
+in core on a 24 GB machine with 2 ranks)."""
+
+
 REJECT_RISE = 10.0
 """The last restart of a diverged angle rejects pseudo steps whose residual rose above this
 factor of the lowest (:meth:`GliderFlow.solve_with_restarts`)."""

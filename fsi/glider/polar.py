@@ -24,6 +24,7 @@ from mpi4py import MPI
 import fsi
 from fsi.glider.flow import (
     COLUMNS,
+    SOLVER_ONLY,
     GliderCase,
     GliderFlow,
     SavedStart,
@@ -40,9 +41,9 @@ log = logging.getLogger("fsi.glider")
 CASE_TABLES = {"glider_case": GliderCase, "glider": GliderGeometry, "domain": GliderDomain}
 
 
-NOT_HASHED = ("aoa_deg", "out_of_core")
-"""Case fields a point does not depend on: its angle is the point's own, and the out-of-core
-factorisation gives the same numbers as the in-core one."""
+NOT_HASHED = ("aoa_deg",) + SOLVER_ONLY
+"""Case fields a point does not depend on: its angle is the point's own, and the solver-only
+ones give the same numbers."""
 
 
 def case_hash(glider: GliderGeometry, domain: GliderDomain, mesh: GliderMesh,

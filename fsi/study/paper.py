@@ -271,7 +271,7 @@ def _wing_record(r: dict) -> dict:
 
 
 def _glider_cases(study: PaperStudy, comm) -> list[Case]:
-    from fsi.glider.flow import GliderCase
+    from fsi.glider.flow import OUT_OF_CORE_PRESETS, GliderCase
     from fsi.glider.geometry import GliderDomain, GliderGeometry
     from fsi.glider.polar import fit_summary, run_glider_polar
 
@@ -281,7 +281,7 @@ def _glider_cases(study: PaperStudy, comm) -> list[Case]:
                           preset=study.glider_preset, model=study.glider_model,
                           max_iterations=study.glider_max_iterations,
                           cfl_max=study.glider_cfl_max,
-                          out_of_core=study.glider_preset in ("default", "fine"))
+                          out_of_core=study.glider_preset in OUT_OF_CORE_PRESETS)
 
         def run(directory: Path, force: bool, case=case) -> dict:
             rows = run_glider_polar(case, directory, force=force, comm=comm, fields=False)
@@ -290,9 +290,7 @@ def _glider_cases(study: PaperStudy, comm) -> list[Case]:
                     "command": f"fsi glider polar --case {directory}/case.toml "
                                f"--out {directory}"}
 
-        # the out-of-core LU gives the same numbers: not an input of the result
-        inputs = {"case": {k: v for k, v in dataclasses.asdict(case).items()
-                           if k != "out_of_core"}, "glider": dataclasses.asdict(
+        inputs = {"case": _result_inputs(case), "glider": dataclasses.asdict(
             GliderGeometry()), "domain": dataclasses.asdict(GliderDomain())}
         cases.append(Case(f"glider/U{speed:.2f}", "glider", inputs, run,
                           _estimate(study, "glider", len(study.glider_aoa_deg) / 9)))
@@ -300,18 +298,21 @@ def _glider_cases(study: PaperStudy, comm) -> list[Case]:
 
 
 def _soft_run(study: PaperStudy):
+    from fsi.glider.flow import OUT_OF_CORE_PRESETS
     from fsi.glider.softwing import SoftGliderRun
 
     return SoftGliderRun(preset=study.glider_preset, model=study.glider_model,
                          cfl_max=study.glider_cfl_max,
                          max_iterations=study.glider_max_iterations,
                          solid_mesh=study.solid_mesh,
-                         out_of_core=study.glider_preset in ("default", "fine"))
+                         out_of_core=study.glider_preset in OUT_OF_CORE_PRESETS)
 
 
-def _run_inputs(run) -> dict:
-    """The soft glider's settings a result depends on (not the out-of-core LU)."""
-    return {k: v for k, v in dataclasses.asdict(run).items() if k != "out_of_core"}
+def _result_inputs(settings) -> dict:
+    """A glider case's or soft run's fields that its result depends on (not SOLVER_ONLY)."""
+    from fsi.glider.flow import SOLVER_ONLY
+
+    return {k: v for k, v in dataclasses.asdict(settings).items() if k not in SOLVER_ONLY}
 
 
 def _soft_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
@@ -330,7 +331,7 @@ def _soft_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
                                f"--preset {run_opts.preset} --model {run_opts.model} "
                                f"--out DIR"}
 
-        inputs = {"run": _run_inputs(run_opts), "speed_m_s": speed, "inflation_mL": v,
+        inputs = {"run": _result_inputs(run_opts), "speed_m_s": speed, "inflation_mL": v,
                   "aoa_deg": list(study.soft_aoa_deg)}
         cases.append(Case(f"soft/U{speed:.2f}_{v:05.1f}mL", "soft", inputs, run,
                           _estimate(study, "soft", len(study.soft_aoa_deg) / 5)))
@@ -349,7 +350,7 @@ def _roll_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
                     f"soft_wing_glider.py --speed {speed:g} --inflation 0 --aoa 0 --roll {v:g} "
                     f"--preset {run_opts.preset} --model {run_opts.model} --out DIR"}
 
-        inputs = {"run": _run_inputs(run_opts), "speed_m_s": speed,
+        inputs = {"run": _result_inputs(run_opts), "speed_m_s": speed,
                   "delta_inflation_mL": v}
         cases.append(Case(f"roll/U{speed:.2f}_{v:05.1f}mL", "roll", inputs, run,
                           _estimate(study, "roll")))
