@@ -4,7 +4,8 @@ The paper's scaled-up laboratory glider (hull 0.409 m, span 0.714 m) with the so
 0016, chord 0.230 m, incidence 0) deformed by its chamber pressure (the solid's profile at each
 inflation), steady flow (k-omega SST with the Spalding wall function by default, coarse
 preset) for each speed, inflation and angle. Each polar is resumable (``fsi glider polar``
-underneath): rerunning skips what is done. Writes in OUT:
+underneath): rerunning skips what is done, the points that did not converge included
+(``--retry`` computes those again). Writes in OUT:
 
 * ``U<speed>/<V>mL/``: the polar of each inflation (glider_polar.csv/json/png, points/);
 * ``efficiency.csv``: speed, inflation, alpha, CL, CD, CM_pitch, eta, converged;
@@ -70,6 +71,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cfl-max", type=float, default=100.0, help="pseudo-time CFL cap")
     ap.add_argument("--out-of-core", action="store_true", help="the flow's LU factors on "
                     "disk (MUMPS): same numbers, under half the memory (default/fine presets)")
+    ap.add_argument("--retry", action="store_true", help="recompute the points done before "
+                    "that did not converge (a rerun keeps them)")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     setup_logging(-1 if args.quiet else 0)
@@ -91,7 +94,8 @@ def main(argv=None) -> int:
         for s in speeds:
             GliderCase(speed_m_s=s, preset=args.preset, model=args.model, cfl_max=args.cfl_max)
         rows = [r for s in speeds for v in volumes for r in soft_polar(
-            run, s, v, aoa, out / f"U{s:g}" / f"{v:g}mL", out / "sections", comm)]
+            run, s, v, aoa, out / f"U{s:g}" / f"{v:g}mL", out / "sections", comm,
+            retry=args.retry)]
         roll_rows = [roll_point(run, speeds[0], v, out / "sections", comm) for v in rolls]
     except ParameterError as exc:
         if comm.rank == 0:

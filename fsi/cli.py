@@ -286,7 +286,8 @@ def _glider(args) -> int:
                        "incidence_deg": args.incidence, "fin": args.fin})
     case.__post_init__()
     glider.__post_init__()
-    rows = run_glider_polar(case, args.out, glider, parts["domain"], force=args.force)
+    rows = run_glider_polar(case, args.out, glider, parts["domain"], force=args.force,
+                            retry=args.retry)
     return 0 if all(r["converged"] for r in rows) else 3
 
 
@@ -405,6 +406,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep the flow's LU factors on disk (MUMPS, $MUMPS_OOC_TMPDIR or "
                    "/tmp): same numbers, under half the memory; for the fine preset")
     p.add_argument("--force", action="store_true", help="recompute angles already done")
+    p.add_argument("--retry", action="store_true",
+                   help="recompute the angles done before that did not converge (a resume "
+                   "keeps them)")
     p.add_argument("--case", help="case file (TOML, tables [glider_case], [glider], "
                    "[domain]); the resolved case is written to OUT/case.toml")
     p.add_argument("--out", required=True, help="results directory")

@@ -217,6 +217,28 @@ def test_polar_resumes_and_recomputes_on_change(tmp_path):
     assert summary["points"] == 3 and summary["case"]["speed_m_s"] == 0.45
 
 
+def test_a_resume_keeps_unconverged_points_and_retry_recomputes_them(tmp_path):
+    """A point that ran out of pseudo steps is a result: a rerun with the same inputs keeps
+    it (it would fail again), ``retry`` computes it again, and so does a larger budget (a
+    changed case)."""
+    case = _tiny_case(aoa_deg=[4.0])
+    case.max_iterations = 3
+    first = run_glider_polar(case, tmp_path, comm=MPI.COMM_SELF, fields=False)[0]
+    assert not first["converged"] and first["iterations"] == 3
+    point = next((tmp_path / "points").glob("*.json"))
+    stamp = point.stat().st_mtime_ns
+    kept = run_glider_polar(case, tmp_path, comm=MPI.COMM_SELF, fields=False)[0]
+    assert point.stat().st_mtime_ns == stamp
+    assert all(kept[k] == first[k] for k in ("converged", "iterations", "CL", "CD"))
+    again = run_glider_polar(case, tmp_path, comm=MPI.COMM_SELF, fields=False, retry=True)[0]
+    assert point.stat().st_mtime_ns > stamp
+    assert not again["converged"] and again["CL"] == pytest.approx(first["CL"], rel=1e-9)
+    stamp = point.stat().st_mtime_ns
+    case.max_iterations = 60
+    done = run_glider_polar(case, tmp_path, comm=MPI.COMM_SELF, fields=False)[0]
+    assert point.stat().st_mtime_ns > stamp and done["converged"]
+
+
 def test_negative_inflation_is_the_mirror_image(tmp_path):
     """-V fills the other chamber: by symmetry the profile is the z-mirror of +V's."""
     from fsi.glider.softwing import deformed_section

@@ -24,7 +24,7 @@ def _toy_cases(calls: list, fail: str = "", scale: float = 1.0) -> list[Case]:
     """Three cases computing x^2 * scale; the one named ``fail`` raises."""
 
     def make(name, x):
-        def run(directory: Path, force: bool) -> dict:
+        def run(directory: Path, force: bool, retry: bool) -> dict:
             calls.append(name)
             if name == fail:
                 raise ArithmeticError(f"{name} diverged")
@@ -183,14 +183,14 @@ def test_study_records_are_shared_by_the_ranks(tmp_path):
     out = Path(comm.bcast(str(tmp_path), root=0))
     calls = []
 
-    def run(directory, force):
+    def run(directory, force, retry):
         calls.append(1)
         if comm.rank == comm.size - 1:
             raise FloatingPointError("rank-local overflow")
         return {"converged": True}
 
     cases = [Case("one", "toy", {"k": 1}, run), Case("two", "toy", {"k": 2},
-                                                      lambda d, f: {"converged": True})]
+                                                      lambda d, f, r: {"converged": True})]
     first = run_study(cases, out, comm=comm)
     assert [o.status for o in first] == ["failed", "done"]
     assert first[0].reason == "FloatingPointError: rank-local overflow"

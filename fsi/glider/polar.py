@@ -2,8 +2,11 @@
 
 Each finished angle is written to ``DIR/points/alpha_<a>.json`` together with a hash of the
 inputs that determine it (glider, domain, mesh, flow case without the angle list); a rerun
-skips converged angles whose point file carries the same hash, so an interrupted sweep resumes
-where it stopped, a changed case recomputes, and a point that did not converge is tried again.
+skips the angles whose point file carries the same hash, so an interrupted sweep resumes
+where it stopped and a changed case recomputes. A point that did not converge (or diverged) is
+kept as such too: from the same inputs and start it fails again as a rule (up to 8 min for 200
+pseudo steps of the coarse glider; 2-rank runs are not bitwise reproducible, so not always),
+so it is tried again only when asked (``retry``).
 A converged angle also writes its flow (``alpha_<a>.start.npz``), from which a resumed polar
 starts the next angle on that side as an uninterrupted one starts it from memory.
 ``glider_polar.csv`` / ``.json`` / ``.png`` and the resolved ``case.toml`` are rewritten from all
@@ -77,9 +80,11 @@ def _keep(last: dict, alpha: float, start) -> None:
             last[side] = start
 
 
-def _load_point(path: Path, digest: str, comm) -> dict | None:
+def _load_point(path: Path, digest: str, comm, retry: bool) -> dict | None:
+    """The cached point of ``path`` if it has the inputs' hash (and, with ``retry``, converged)."""
     data = read_json(path, comm)
-    if data is None or data.get("hash") != digest or not data.get("row", {}).get("converged"):
+    if data is None or data.get("hash") != digest or (
+            retry and not data.get("row", {}).get("converged")):
         return None
     return data
 
@@ -87,11 +92,12 @@ def _load_point(path: Path, digest: str, comm) -> dict | None:
 def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None,
                      domain: GliderDomain | None = None, mesh_opts: GliderMesh | None = None,
                      force: bool = False, comm=MPI.COMM_WORLD, fields: bool = True,
-                     sections=None) -> list[dict]:
+                     sections=None, retry: bool = False) -> list[dict]:
     """Run (or resume) the polar of ``glider`` (scaled by the case) into ``out``.
 
     ``sections``: optional (right, left) wing profiles [m] at the scaled glider's size (e.g.
-    deformed soft wings); they replace ``glider.wing_section``.
+    deformed soft wings); they replace ``glider.wing_section``. ``force`` recomputes every
+    angle, ``retry`` those cached as not converged.
 
     Returns:
         the rows of all requested angles, sorted by angle.
@@ -118,13 +124,14 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     last = {}  # the last converged flow on each side of 0 deg (the start of the next angle)
     for i, alpha in enumerate(angles, 1):
         path = _point_path(out, alpha)
-        point = None if force else _load_point(path, digest, comm)
+        point = None if force else _load_point(path, digest, comm, retry)
         if point is not None:
             rows[alpha] = point["row"]
-            log.info("angle %d of %d: alpha %+.1f deg done before (%s)", i, len(angles), alpha,
-                     path.name)
+            log.info("angle %d of %d: alpha %+.1f deg %s before (%s)", i, len(angles), alpha,
+                     "done" if point["row"]["converged"] else "not converged", path.name)
             # its start file is read only if a later angle needs it (the flow an uninterrupted
-            # run kept); a point cached without one leaves uniform flow, not an older neighbour
+            # run kept); a point cached without one (not converged, or cached before start
+            # files existed) leaves uniform flow, not an older neighbour
             if case.warm_start:
                 start = _start_path(path)
                 found = comm.bcast(start.exists() if comm.rank == 0 else None, root=0)

@@ -126,9 +126,12 @@ EFFICIENCY_KEYS = ("alpha_deg", "CL", "CD", "CM_pitch", "eta", "converged", "ite
 
 
 def soft_polar(run: SoftGliderRun, speed_m_s: float, volume_mL: float, aoa_deg: list[float],
-               out: Path, sections: Path, comm=MPI.COMM_WORLD, force: bool = False
-               ) -> list[dict]:
+               out: Path, sections: Path, comm=MPI.COMM_WORLD, force: bool = False,
+               retry: bool = False) -> list[dict]:
     """The resumable polar of the soft glider at one speed and inflation (both wings alike).
+
+    ``force`` recomputes every angle, ``retry`` those cached as not converged
+    (:func:`fsi.glider.polar.run_glider_polar`).
 
     Returns rows with ``speed_m_s``, ``inflation_mL`` and EFFICIENCY_KEYS.
     """
@@ -139,7 +142,7 @@ def soft_polar(run: SoftGliderRun, speed_m_s: float, volume_mL: float, aoa_deg: 
     section = deformed_section(volume_mL, run.solid_mesh, cache=sections, comm=comm)
     result = run_glider_polar(run.case(speed_m_s, aoa_deg=list(aoa_deg)), out, soft_glider(),
                               sections=(section, section), comm=comm, fields=False,
-                              force=force)
+                              force=force, retry=retry)
     return [{"speed_m_s": speed_m_s, "inflation_mL": volume_mL,
              **{k: r[k] for k in EFFICIENCY_KEYS}} for r in result]
 

@@ -204,7 +204,7 @@ def _solid_case(study: PaperStudy, comm) -> Case:
              "silicone": SiliconeCase(), "solver": SolverSettings()}
     pressures = paper_pressures_Pa()
 
-    def run(directory: Path, force: bool) -> dict:
+    def run(directory: Path, force: bool, retry: bool) -> dict:
         records = run_inflation(parts, directory, pressures, comm)
         keep = ("pressure_Pa", "converged", "te_displacement_m", "max_camber_m",
                 "max_camber_x_over_c", "chord_angle_deg", "chamber_area_change_m2",
@@ -232,7 +232,7 @@ def _wing_cases(study: PaperStudy, comm) -> list[Case]:
                 solid_mesh=study.solid_mesh, max_flow_iterations=study.wing_max_flow_iterations),
                 "mesh": wing_mesh(study.wing_mesh), "coupling": default_coupling()}
 
-            def run(directory: Path, force: bool, parts=parts) -> dict:
+            def run(directory: Path, force: bool, retry: bool, parts=parts) -> dict:
                 records = run_couple(parts, directory, comm)
                 comm.barrier()  # couple.json is written by rank 0
                 sizes = comm.bcast(_couple_sizes(directory) if comm.rank == 0 else None)
@@ -283,8 +283,9 @@ def _glider_cases(study: PaperStudy, comm) -> list[Case]:
                           cfl_max=study.glider_cfl_max,
                           out_of_core=study.glider_preset in OUT_OF_CORE_PRESETS)
 
-        def run(directory: Path, force: bool, case=case) -> dict:
-            rows = run_glider_polar(case, directory, force=force, comm=comm, fields=False)
+        def run(directory: Path, force: bool, retry: bool, case=case) -> dict:
+            rows = run_glider_polar(case, directory, force=force, comm=comm, fields=False,
+                                    retry=retry)
             return {"converged": all(r["converged"] for r in rows), "rows": rows,
                     "fit": fit_summary(rows),
                     "command": f"fsi glider polar --case {directory}/case.toml "
@@ -321,9 +322,9 @@ def _soft_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
     run_opts, speed = _soft_run(study), study.soft_speed_m_s
     cases = []
     for v in study.soft_inflations_mL:
-        def run(directory: Path, force: bool, v=v) -> dict:
+        def run(directory: Path, force: bool, retry: bool, v=v) -> dict:
             rows = soft_polar(run_opts, speed, v, study.soft_aoa_deg, directory,
-                              out / "sections", comm, force=force)
+                              out / "sections", comm, force=force, retry=retry)
             return {"converged": all(r["converged"] for r in rows), "rows": rows,
                     "command": f"{launcher(comm)}python demos/soft_wing_glider.py "
                                f"--speed {speed:g} --inflation {v:g} --aoa "
@@ -344,7 +345,7 @@ def _roll_cases(study: PaperStudy, out: Path, comm) -> list[Case]:
     run_opts, speed = _soft_run(study), study.soft_speed_m_s
     cases = []
     for v in study.roll_inflations_mL:
-        def run(directory: Path, force: bool, v=v) -> dict:
+        def run(directory: Path, force: bool, retry: bool, v=v) -> dict:
             row = roll_point(run_opts, speed, v, out / "sections", comm)
             return {**row, "command": f"{launcher(comm)}python demos/"
                     f"soft_wing_glider.py --speed {speed:g} --inflation 0 --aoa 0 --roll {v:g} "

@@ -49,15 +49,16 @@ class Case:
         name: path of its directory under ``DIR/cases`` ("wing/U0.40_a4").
         stage: the group it belongs to (for the report and the time estimate).
         inputs: every setting the result depends on (JSON-able; hashed).
-        run: ``run(directory, force) -> summary``; the summary is JSON-able and carries
-            ``converged`` (bool).
+        run: ``run(directory, force, retry) -> summary`` (``force``: recompute the points
+            inside it; ``retry``: recompute its points that did not converge); the summary is
+            JSON-able and carries ``converged`` (bool).
         estimate_s: expected wall time [s] before any case of its stage has been timed.
     """
 
     name: str
     stage: str
     inputs: dict
-    run: Callable[[Path, bool], dict]
+    run: Callable[[Path, bool, bool], dict]
     estimate_s: float = 60.0
 
     @property
@@ -148,7 +149,8 @@ def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bo
         cases: the study, in dependency order (unique names).
         out: the study directory (records in ``out/cases/<name>/outcome.json``).
         force: recompute every case (and the points inside it).
-        retry: recompute the cases recorded as failed or partial.
+        retry: recompute the cases recorded as failed or partial (and, inside them, the
+            points that did not converge).
         comm: every rank runs every case.
         compute: False only collects the records there are (the others: "not run").
         progress: the Progress filter the log handlers use (one is made if None).
@@ -188,7 +190,7 @@ def run_study(cases: list[Case], out: str | Path, force: bool = False, retry: bo
         t0 = time.perf_counter()
         summary, reason = {}, ""
         try:
-            summary = case.run(out / "cases" / case.name, force)
+            summary = case.run(out / "cases" / case.name, force, retry)
         except Exception as exc:  # a failed case is recorded and the study goes on
             reason = f"{type(exc).__name__}: {exc}"
             log.debug("%s", traceback.format_exc())
