@@ -5,7 +5,9 @@ The paper's scaled-up laboratory glider (hull 0.409 m, span 0.714 m) with the so
 inflation), steady flow (k-omega SST with the Spalding wall function by default, coarse
 preset) for each speed, inflation and angle. Each polar is resumable (``fsi glider polar``
 underneath): rerunning skips what is done, the points that did not converge included
-(``--retry`` computes those again). Writes in OUT:
+(``--retry`` computes those again); ``--summary-only`` computes nothing and writes the tables
+and figures below from the points done so far (of the speeds, inflations and angles asked
+for), so a sweep run in parts, or still running, can be looked at whole. Writes in OUT:
 
 * ``U<speed>/<V>mL/``: the polar of each inflation (glider_polar.csv/json/png, points/);
 * ``efficiency.csv``: speed, inflation, alpha, CL, CD, CM_pitch, eta, converged;
@@ -73,6 +75,8 @@ def main(argv=None) -> int:
                     "disk (MUMPS): same numbers, under half the memory (default/fine presets)")
     ap.add_argument("--retry", action="store_true", help="recompute the points done before "
                     "that did not converge (a rerun keeps them)")
+    ap.add_argument("--summary-only", action="store_true", help="compute nothing: write the "
+                    "tables and figures from the points done so far")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     setup_logging(-1 if args.quiet else 0)
@@ -91,16 +95,25 @@ def main(argv=None) -> int:
                 raise ParameterError("--inflation", v, "[0, 120] mL (roll: --roll)")
         for v in rolls:
             check_inflation(v, "--roll")
+        if rolls and args.summary_only:
+            raise ParameterError("--roll", args.roll, "empty with --summary-only (roll points "
+                                 "are computed on every run, not cached)")
         for s in speeds:
             GliderCase(speed_m_s=s, preset=args.preset, model=args.model, cfl_max=args.cfl_max)
         rows = [r for s in speeds for v in volumes for r in soft_polar(
             run, s, v, aoa, out / f"U{s:g}" / f"{v:g}mL", out / "sections", comm,
-            retry=args.retry)]
+            retry=args.retry, compute=not args.summary_only)]
         roll_rows = [roll_point(run, speeds[0], v, out / "sections", comm) for v in rolls]
     except ParameterError as exc:
         if comm.rank == 0:
             sys.stderr.write(f"soft_wing_glider: error: {exc}\n")
         return 2
+    if not rows:
+        if comm.rank == 0:
+            sys.stderr.write(f"soft_wing_glider: no points done in {out} for these speeds, "
+                             "inflations and angles\n")
+        return 3
+    speeds = [s for s in speeds if any(r["speed_m_s"] == s for r in rows)]
     top = max_efficiency(rows)
     cols = ["speed_m_s", "inflation_mL", "alpha_deg", "CL", "CD", "CM_pitch", "eta",
             "converged"]

@@ -265,8 +265,37 @@ def test_inflated_soft_glider_lifts_more(tmp_path):
     assert cl[60.0] - cl[0.0] > 0.08, cl
 
 
+def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
+    """``--summary-only`` computes nothing (no point, no solid section): its tables hold
+    exactly the cached points of the speeds, inflations and angles asked for."""
+    from fsi.glider.softwing import SoftGliderRun, soft_polar
+
+    run = SoftGliderRun(preset="tiny", model="laminar")
+    done = soft_polar(run, 0.26, 0.0, [2.0], tmp_path / "U0.26" / "0mL", tmp_path / "sections",
+                      MPI.COMM_SELF)
+    files = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out", str(tmp_path),
+                        "--preset", "tiny", "--model", "laminar", "--speed", "0.26,0.35",
+                        "--inflation", "0,15", "--aoa", "0,2", "--summary-only", "-q"],
+                       capture_output=True, text=True)
+    assert r.returncode == (0 if done[0]["converged"] else 3), r.stderr
+    new = {p.relative_to(tmp_path) for p in tmp_path.rglob("*")} - set(files)
+    assert {p.parts[0] for p in new} <= {"efficiency.csv", "max_efficiency.csv",
+                                         "max_efficiency.md", "soft_wing_glider.json",
+                                         "efficiency_U0.26.png", "pitch_U0.26.png"}, new
+    rows = json.loads((tmp_path / "soft_wing_glider.json").read_text())["rows"]
+    assert [(r["speed_m_s"], r["inflation_mL"], r["alpha_deg"]) for r in rows] == [
+        (0.26, 0.0, 2.0)]
+    assert rows[0]["CL"] == done[0]["CL"]
+    r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out",
+                        str(tmp_path / "empty"), "--summary-only", "-q"],
+                       capture_output=True, text=True)
+    assert r.returncode == 3 and "no points done" in r.stderr, r.stderr
+
+
 @pytest.mark.parametrize("args", [["--inflation", "150"], ["--roll", "-130"],
-                                  ["--speed", "9"], ["--preset", "huge"]])
+                                  ["--speed", "9"], ["--preset", "huge"],
+                                  ["--roll", "30", "--summary-only"]])
 def test_soft_glider_demo_bad_input_exit_2(tmp_path, args):
     r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out", str(tmp_path),
                         *args], capture_output=True, text=True)

@@ -92,15 +92,17 @@ def _load_point(path: Path, digest: str, comm, retry: bool) -> dict | None:
 def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None,
                      domain: GliderDomain | None = None, mesh_opts: GliderMesh | None = None,
                      force: bool = False, comm=MPI.COMM_WORLD, fields: bool = True,
-                     sections=None, retry: bool = False) -> list[dict]:
+                     sections=None, retry: bool = False, compute: bool = True) -> list[dict]:
     """Run (or resume) the polar of ``glider`` (scaled by the case) into ``out``.
 
     ``sections``: optional (right, left) wing profiles [m] at the scaled glider's size (e.g.
     deformed soft wings); they replace ``glider.wing_section``. ``force`` recomputes every
-    angle, ``retry`` those cached as not converged.
+    angle, ``retry`` those cached as not converged. ``compute=False`` computes and writes
+    nothing: it returns the cached points of the requested angles.
 
     Returns:
-        the rows of all requested angles, sorted by angle.
+        the rows of all requested angles (with ``compute=False``: of those cached), sorted
+        by angle.
     """
     out = Path(out)
     base = glider or GliderGeometry()
@@ -137,6 +139,9 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
                 found = comm.bcast(start.exists() if comm.rank == 0 else None, root=0)
                 _keep(last, alpha, start if found else None)
             continue
+        if not compute:
+            log.info("angle %d of %d: alpha %+.1f deg not computed yet", i, len(angles), alpha)
+            continue
         log.info("angle %d of %d: alpha %+.1f deg", i, len(angles), alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
@@ -160,8 +165,9 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
                        lines, comm)
     result = [rows[a] for a in sorted(rows)]
-    _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
-                   lines, comm)
+    if compute:
+        _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
+                       lines, comm)
     return result
 
 

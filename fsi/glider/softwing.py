@@ -127,11 +127,11 @@ EFFICIENCY_KEYS = ("alpha_deg", "CL", "CD", "CM_pitch", "eta", "converged", "ite
 
 def soft_polar(run: SoftGliderRun, speed_m_s: float, volume_mL: float, aoa_deg: list[float],
                out: Path, sections: Path, comm=MPI.COMM_WORLD, force: bool = False,
-               retry: bool = False) -> list[dict]:
+               retry: bool = False, compute: bool = True) -> list[dict]:
     """The resumable polar of the soft glider at one speed and inflation (both wings alike).
 
-    ``force`` recomputes every angle, ``retry`` those cached as not converged
-    (:func:`fsi.glider.polar.run_glider_polar`).
+    ``force`` recomputes every angle, ``retry`` those cached as not converged,
+    ``compute=False`` only collects the cached ones (:func:`fsi.glider.polar.run_glider_polar`).
 
     Returns rows with ``speed_m_s``, ``inflation_mL`` and EFFICIENCY_KEYS.
     """
@@ -139,10 +139,12 @@ def soft_polar(run: SoftGliderRun, speed_m_s: float, volume_mL: float, aoa_deg: 
 
     if volume_mL < 0:
         raise ParameterError("inflation_mL", volume_mL, "[0, 120] mL (roll: differential)")
+    if not compute and not comm.bcast(Path(out, "points").is_dir() if comm.rank == 0 else None):
+        return []  # nothing cached, so no need for the section (a solid solve on a miss)
     section = deformed_section(volume_mL, run.solid_mesh, cache=sections, comm=comm)
     result = run_glider_polar(run.case(speed_m_s, aoa_deg=list(aoa_deg)), out, soft_glider(),
                               sections=(section, section), comm=comm, fields=False,
-                              force=force, retry=retry)
+                              force=force, retry=retry, compute=compute)
     return [{"speed_m_s": speed_m_s, "inflation_mL": volume_mL,
              **{k: r[k] for k in EFFICIENCY_KEYS}} for r in result]
 
