@@ -108,11 +108,15 @@ def main(argv=None) -> int:
         if comm.rank == 0:
             sys.stderr.write(f"soft_wing_glider: error: {exc}\n")
         return 2
+    missing = len(speeds) * len(volumes) * len(set(aoa)) - len(rows)
     if not rows:
         if comm.rank == 0:
             sys.stderr.write(f"soft_wing_glider: no points done in {out} for these speeds, "
                              "inflations and angles\n")
         return 3
+    if missing and comm.rank == 0:
+        sys.stderr.write(f"soft_wing_glider: {missing} of the points asked for are not done "
+                         f"yet; the summary has the other {len(rows)}\n")
     speeds = [s for s in speeds if any(r["speed_m_s"] == s for r in rows)]
     top = max_efficiency(rows)
     cols = ["speed_m_s", "inflation_mL", "alpha_deg", "CL", "CD", "CM_pitch", "eta",
@@ -157,7 +161,7 @@ def main(argv=None) -> int:
                         [{"y": [r["CM_roll"] for r in roll_rows], "ylabel": "CM roll"}],
                         "differential inflation +V right / -V left [mL]",
                         title="roll moment at alpha = 0")
-    return 0 if all(r["converged"] for r in rows + roll_rows) else 3
+    return 0 if not missing and all(r["converged"] for r in rows + roll_rows) else 3
 
 
 if __name__ == "__main__":

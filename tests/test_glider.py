@@ -278,7 +278,7 @@ def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
                         "--preset", "tiny", "--model", "laminar", "--speed", "0.26,0.35",
                         "--inflation", "0,15", "--aoa", "0,2", "--summary-only", "-q"],
                        capture_output=True, text=True)
-    assert r.returncode == (0 if done[0]["converged"] else 3), r.stderr
+    assert r.returncode == 3 and "7 of the points asked for are not done" in r.stderr
     new = {p.relative_to(tmp_path) for p in tmp_path.rglob("*")} - set(files)
     assert {p.parts[0] for p in new} <= {"efficiency.csv", "max_efficiency.csv",
                                          "max_efficiency.md", "soft_wing_glider.json",
