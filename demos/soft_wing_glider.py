@@ -17,7 +17,8 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
   with several speeds also ``efficiency_speeds.png``, one panel per speed;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
-  the right wing and -V on the left (full model, both halves meshed).
+  the right wing and -V on the left (full model, both halves meshed) at the first speed; its
+  points are kept in ``U<speed>/roll/`` and reused like the polars' points.
 
 Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points). With SST
 (version 0.4.2, coarse, 2 cores) a warm-started angle takes 45-79 s, a start from uniform
@@ -95,28 +96,29 @@ def main(argv=None) -> int:
                 raise ParameterError("--inflation", v, "[0, 120] mL (roll: --roll)")
         for v in rolls:
             check_inflation(v, "--roll")
-        if rolls and args.summary_only:
-            raise ParameterError("--roll", args.roll, "empty with --summary-only (roll points "
-                                 "are computed on every run, not cached)")
         for s in speeds:
             GliderCase(speed_m_s=s, preset=args.preset, model=args.model, cfl_max=args.cfl_max)
         rows = [r for s in speeds for v in volumes for r in soft_polar(
             run, s, v, aoa, out / f"U{s:g}" / f"{v:g}mL", out / "sections", comm,
             retry=args.retry, compute=not args.summary_only)]
-        roll_rows = [roll_point(run, speeds[0], v, out / "sections", comm) for v in rolls]
+        roll_rows = [roll_point(run, speeds[0], v, out / "sections", comm,
+                                cache=out / f"U{speeds[0]:g}" / "roll", retry=args.retry,
+                                compute=not args.summary_only) for v in rolls]
+        roll_rows = [r for r in roll_rows if r is not None]  # --summary-only: not done yet
     except ParameterError as exc:
         if comm.rank == 0:
             sys.stderr.write(f"soft_wing_glider: error: {exc}\n")
         return 2
-    missing = len(speeds) * len(volumes) * len(set(aoa)) - len(rows)
-    if not rows:
+    missing = len(speeds) * len(volumes) * len(set(aoa)) + len(rolls) - len(rows) - len(
+        roll_rows)
+    if not rows and not roll_rows:
         if comm.rank == 0:
             sys.stderr.write(f"soft_wing_glider: no points done in {out} for these speeds, "
                              "inflations and angles\n")
         return 3
     if missing and comm.rank == 0:
         sys.stderr.write(f"soft_wing_glider: {missing} of the points asked for are not done "
-                         f"yet; the summary has the other {len(rows)}\n")
+                         f"yet; the summary has the other {len(rows) + len(roll_rows)}\n")
     speeds = [s for s in speeds if any(r["speed_m_s"] == s for r in rows)]
     top = max_efficiency(rows)
     cols = ["speed_m_s", "inflation_mL", "alpha_deg", "CL", "CD", "CM_pitch", "eta",

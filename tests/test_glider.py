@@ -293,9 +293,30 @@ def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
     assert r.returncode == 3 and "no points done" in r.stderr, r.stderr
 
 
+def test_roll_points_are_cached_like_polar_points(tmp_path):
+    """A roll point (+-15 mL, full tiny model) is computed once: asked again, or with
+    compute=False, it is read back; an uncached one with compute=False is None, and its
+    sections are not computed."""
+    from fsi.glider.softwing import SoftGliderRun, roll_point
+
+    run = SoftGliderRun(preset="tiny", model="laminar")
+    sections, cache = tmp_path / "sections", tmp_path / "roll"
+    row = roll_point(run, 0.26, 15.0, sections, MPI.COMM_SELF, cache=cache)
+    # +15 mL on the right wing lifts it more: M_x = sum y F_z > 0 (x aft, y right, z up)
+    assert row["converged"] and row["CM_roll"] > 0
+    point = cache / "roll_015.0mL.json"
+    stamp = point.stat().st_mtime_ns
+    for compute in (True, False):
+        again = roll_point(run, 0.26, 15.0, sections, MPI.COMM_SELF, cache=cache,
+                           compute=compute)
+        assert again["CM_roll"] == row["CM_roll"] and point.stat().st_mtime_ns == stamp
+    assert roll_point(run, 0.26, 30.0, sections, MPI.COMM_SELF, cache=cache,
+                      compute=False) is None
+    assert not list(sections.glob("section_030*"))
+
+
 @pytest.mark.parametrize("args", [["--inflation", "150"], ["--roll", "-130"],
-                                  ["--speed", "9"], ["--preset", "huge"],
-                                  ["--roll", "30", "--summary-only"]])
+                                  ["--speed", "9"], ["--preset", "huge"]])
 def test_soft_glider_demo_bad_input_exit_2(tmp_path, args):
     r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out", str(tmp_path),
                         *args], capture_output=True, text=True)

@@ -150,19 +150,41 @@ def soft_polar(run: SoftGliderRun, speed_m_s: float, volume_mL: float, aoa_deg: 
 
 
 def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections: Path,
-               comm=MPI.COMM_WORLD) -> dict:
-    """Roll moment at alpha 0 with +V on the right wing and -V on the left (full model)."""
-    from fsi.glider.flow import GliderFlow
-    from fsi.glider.geometry import GliderModel
+               comm=MPI.COMM_WORLD, cache: Path | None = None, force: bool = False,
+               retry: bool = False, compute: bool = True) -> dict | None:
+    """Roll moment at alpha 0 with +V on the right wing and -V on the left (full model).
 
+    With ``cache`` (a directory) the point is kept in ``cache/roll_<V>mL.json`` with the hash
+    of its inputs and reused as a polar's points are (:func:`fsi.glider.polar.run_glider_polar`:
+    ``force``, ``retry``; ``compute=False`` returns the cached point or None).
+    """
+    from fsi.glider.flow import GliderFlow
+    from fsi.glider.geometry import GliderDomain, GliderModel, mesh_preset
+    from fsi.glider.polar import case_hash
+
+    path = None if cache is None else Path(cache) / f"roll_{volume_mL:05.1f}mL.json"
+    if not compute and (path is None or read_json(path, comm) is None):
+        return None  # nothing cached: no need for the sections either
     right = deformed_section(volume_mL, run.solid_mesh, cache=sections, comm=comm)
     left = deformed_section(-volume_mL, run.solid_mesh, cache=sections, comm=comm)
     glider = soft_glider().scaled(SOFT_SCALE)
-    flow = GliderFlow(GliderModel(glider, 0.0, sections=(right, left), half=False),
-                      run.case(speed_m_s, half=False), comm)
+    case = run.case(speed_m_s, aoa_deg=[0.0], half=False)
+    digest = case_hash(glider, GliderDomain(), mesh_preset(case.preset), case, (right, left))
+    cached = None if path is None or force else read_json(path, comm)
+    if cached is not None and cached.get("hash") == digest and not (
+            retry and not cached["row"]["converged"]):
+        log.info("roll +-%g mL: %s before (%s)", volume_mL,
+                 "done" if cached["row"]["converged"] else "not converged", path.name)
+        return cached["row"]
+    if not compute:
+        return None
+    flow = GliderFlow(GliderModel(glider, 0.0, sections=(right, left), half=False), case, comm)
     row = flow.solve_with_restarts()
     flow.destroy()
-    return {"delta_inflation_mL": volume_mL, **{k: row[k] for k in ROLL_KEYS}}
+    row = {"delta_inflation_mL": volume_mL, **{k: row[k] for k in ROLL_KEYS}}
+    if path is not None:
+        write_json(path, {"hash": digest, "row": row}, comm)
+    return row
 
 
 ROLL_KEYS = ("CM_roll", "CL", "CD", "converged", "iterations", "wall_time_s", "num_dofs",
