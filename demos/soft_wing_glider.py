@@ -39,6 +39,7 @@ from fsi.cli import _join_negative_values
 from fsi.errors import ParameterError
 from fsi.fluid.polar import parse_aoa
 from fsi.glider.flow import GliderCase
+from fsi.glider.polar import fit_summary
 from fsi.glider.softwing import (
     ROLL_KEYS,
     SoftGliderRun,
@@ -130,7 +131,13 @@ def main(argv=None) -> int:
     if roll_rows:
         rcols = ["delta_inflation_mL", *ROLL_KEYS]
         write_csv(out / "roll.csv", rcols, [[r[k] for k in rcols] for r in roll_rows], comm)
+    # the rigid (0 mL) glider is up-down symmetric: its lift must be antisymmetric in alpha
+    rigid = {s: fit_summary([r for r in rows if r["speed_m_s"] == s and r["inflation_mL"] == 0])
+             for s in speeds}
+    rigid = {s: {k: f[k] for k in ("CL_antisymmetry", "CL_antisymmetry_alpha_deg")}
+             for s, f in rigid.items() if "CL_antisymmetry" in f}
     write_json(out / "soft_wing_glider.json", {"rows": rows, "max_efficiency": top,
+                                               "rigid_antisymmetry": rigid,
                                                "roll": roll_rows}, comm)
     if comm.rank == 0:
         def pct(x):
@@ -145,6 +152,8 @@ def main(argv=None) -> int:
                      else "not bracketed | - | ")
                   + f"{pct(r['gain_percent'])} | {pct(r['gain_at_rigid_alpha_percent'])} |"
                   for r in top]
+        lines += [f"\n0 mL at {s:g} m/s: max |CL(a) + CL(-a)| = {100 * f['CL_antisymmetry']:.1f} "
+                  f"% of CL({f['CL_antisymmetry_alpha_deg']:g} deg)" for s, f in rigid.items()]
         (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
         for s in speeds:

@@ -435,6 +435,24 @@ def _row(v, alpha, eta, converged=True):
             "converged": converged}
 
 
+def test_fit_summary_antisymmetry_over_converged_pairs():
+    """CL(a) = 0.05 a with CL(-4) off by 0.004: 1 % of CL(8); an unconverged -8 does not
+    count, so the top pair is 4 deg (0.004 / 0.2 = 2 %); without pairs there is no key."""
+    from fsi.glider.polar import fit_summary
+
+    def row(a, ok=True, d=0.0):
+        return {"alpha_deg": a, "CL": 0.05 * a + d, "CD": 0.05, "eta": a, "converged": ok}
+
+    rows = [row(a) for a in (-8, -4, 0, 4, 8)]
+    rows[1] = row(-4, d=0.004)
+    fit = fit_summary(rows)
+    assert fit["CL_antisymmetry"] == pytest.approx(0.01) and fit["CL_antisymmetry_alpha_deg"] == 8
+    rows[0] = row(-8, ok=False)
+    fit = fit_summary(rows)
+    assert fit["CL_antisymmetry"] == pytest.approx(0.02) and fit["CL_antisymmetry_alpha_deg"] == 4
+    assert "CL_antisymmetry" not in fit_summary([row(0), row(4), row(8)])
+
+
 def test_max_efficiency_gain_only_between_bracketed_maxima():
     """Peaks from parabolas through converged neighbours; no gain from an end-point maximum."""
     from fsi.glider.softwing import max_efficiency

@@ -191,9 +191,19 @@ def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines,
 
 
 def fit_summary(rows: list[dict]) -> dict:
-    """Lift slope and linearity (R^2 of CL against alpha), mean CD, max L/D and its angle."""
+    """Lift slope and linearity (R^2 of CL against alpha), mean CD, max L/D and its angle.
+
+    Where converged angles come in +-a pairs also the antisymmetry of a symmetric glider's
+    lift: ``CL_antisymmetry`` = max |CL(a) + CL(-a)| / |CL(a_top)| over the pairs, a_top the
+    largest paired angle (the acceptance asks for under 2 %).
+    """
     ok = [r for r in rows if r["converged"] and np.isfinite(r["CL"])]
     out = {"points_converged": len(ok), "points": len(rows)}
+    cl = {r["alpha_deg"]: r["CL"] for r in ok}
+    pairs = [a for a in cl if a > 0 and -a in cl]
+    if pairs and cl[max(pairs)] != 0:
+        out |= {"CL_antisymmetry": max(abs(cl[a] + cl[-a]) for a in pairs) / abs(cl[max(pairs)]),
+                "CL_antisymmetry_alpha_deg": max(pairs)}
     if len(ok) >= 2:
         a = np.array([r["alpha_deg"] for r in ok])
         cl = np.array([r["CL"] for r in ok])

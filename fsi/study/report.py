@@ -299,6 +299,8 @@ def _friction_lines(root: Path, o: Outcome) -> dict | None:
 
 
 def _glider_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
+    from fsi.glider.polar import fit_summary
+
     gl = _stage(blocks, outcomes, "glider", "3. Rigid glider validation (paper Fig. 7)")
     if not gl:
         return
@@ -316,13 +318,10 @@ def _glider_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
         for ax, key in zip(axes, ("CL", "CD", "CM_pitch"), strict=True):
             ax.plot([r["alpha_deg"] for r in ok], [r[key] for r in ok], "o-",
                     label=f"{speed:.2f} m/s")
-        fit = o.summary["fit"]
-        top = max((abs(a) for a in polars[speed]), default=None)
-        anti = [abs(polars[speed][a]["CL"] + polars[speed][-a]["CL"]) for a in polars[speed]
-                if a > 0 and -a in polars[speed]]
+        fit = fit_summary(o.summary["rows"])
+        top = fit.get("CL_antisymmetry_alpha_deg")
+        anti_rel = fit.get("CL_antisymmetry")
         cl0 = polars[speed].get(0.0, {}).get("CL")
-        cl_top = polars[speed].get(top, {}).get("CL") if top else None
-        anti_rel = max(anti) / abs(cl_top) if anti and cl_top else None
         lines = _friction_lines(root, o)
         u = f"{speed:.2f}"  # the speed column
         shear0 = polars[speed].get(0.0, {}).get("CD_viscous")
