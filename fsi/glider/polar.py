@@ -80,7 +80,7 @@ def _keep(last: dict, alpha: float, start) -> None:
             last[side] = start
 
 
-def _load_point(path: Path, digest: str, comm, retry: bool) -> dict | None:
+def load_point(path: Path, digest: str, comm, retry: bool = False) -> dict | None:
     """The cached point of ``path`` if it has the inputs' hash (and, with ``retry``, converged)."""
     data = read_json(path, comm)
     if data is None or data.get("hash") != digest or (
@@ -126,7 +126,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     last = {}  # the last converged flow on each side of 0 deg (the start of the next angle)
     for i, alpha in enumerate(angles, 1):
         path = _point_path(out, alpha)
-        point = None if force else _load_point(path, digest, comm, retry)
+        point = None if force else load_point(path, digest, comm, retry)
         if point is not None:
             rows[alpha] = point["row"]
             log.info("angle %d of %d: alpha %+.1f deg %s before (%s)", i, len(angles), alpha,

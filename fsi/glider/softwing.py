@@ -160,19 +160,19 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
     """
     from fsi.glider.flow import GliderFlow
     from fsi.glider.geometry import GliderDomain, GliderModel, mesh_preset
-    from fsi.glider.polar import case_hash
+    from fsi.glider.polar import case_hash, load_point
 
     path = None if cache is None else Path(cache) / f"roll_{volume_mL:05.1f}mL.json"
-    if not compute and (path is None or read_json(path, comm) is None):
+    if not compute and (path is None or not comm.bcast(path.exists() if comm.rank == 0
+                                                       else None)):
         return None  # nothing cached: no need for the sections either
     right = deformed_section(volume_mL, run.solid_mesh, cache=sections, comm=comm)
     left = deformed_section(-volume_mL, run.solid_mesh, cache=sections, comm=comm)
     glider = soft_glider().scaled(SOFT_SCALE)
     case = run.case(speed_m_s, aoa_deg=[0.0], half=False)
     digest = case_hash(glider, GliderDomain(), mesh_preset(case.preset), case, (right, left))
-    cached = None if path is None or force else read_json(path, comm)
-    if cached is not None and cached.get("hash") == digest and not (
-            retry and not cached["row"]["converged"]):
+    cached = None if path is None or force else load_point(path, digest, comm, retry)
+    if cached is not None:
         log.info("roll +-%g mL: %s before (%s)", volume_mL,
                  "done" if cached["row"]["converged"] else "not converged", path.name)
         return cached["row"]
