@@ -14,6 +14,10 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
 * ``max_efficiency.csv`` / ``.md``: the best L/D of each speed and inflation, its angle, the
   parabolic peak where the best point is bracketed by converged neighbours, and the gain over
   the rigid (0 mL) wing (``fsi.glider.softwing.max_efficiency``);
+* ``lift_fit.csv`` (and a table in ``max_efficiency.md``): straight lines through each polar's
+  converged points: lift slope and R^2, zero-lift angle, CM_pitch at 0 and its slope, the
+  aerodynamic centre aft of the moment reference point and the mean CD
+  (``fsi.glider.polar.fit_summary``);
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
   with several speeds also ``efficiency_speeds.png``, one panel per speed;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
@@ -131,17 +135,29 @@ def main(argv=None) -> int:
     if roll_rows:
         rcols = ["delta_inflation_mL", *ROLL_KEYS]
         write_csv(out / "roll.csv", rcols, [[r[k] for k in rcols] for r in roll_rows], comm)
+    # straight lines through each polar's converged points: lift slope, zero-lift angle,
+    # pitching-moment slope and the aerodynamic centre (fsi.glider.polar.fit_summary)
+    fits = []
+    for s in speeds:
+        for v in volumes:
+            fit = fit_summary([r for r in rows if r["speed_m_s"] == s and r["inflation_mL"] == v])
+            if "CL_slope_per_deg" in fit:
+                fits.append({"speed_m_s": s, "inflation_mL": v, **fit})
+    fcols = ["speed_m_s", "inflation_mL", "points_converged", "CL_slope_per_deg", "CL_R2",
+             "alpha_L0_deg", "CM_0", "CM_slope_per_deg", "x_ac_aft_of_ref_c", "CD_mean"]
+    write_csv(out / "lift_fit.csv", fcols, [[f[k] for k in fcols] for f in fits], comm)
     # the rigid (0 mL) glider is up-down symmetric: its lift must be antisymmetric in alpha
-    rigid = {s: fit_summary([r for r in rows if r["speed_m_s"] == s and r["inflation_mL"] == 0])
-             for s in speeds}
-    rigid = {s: {k: f[k] for k in ("CL_antisymmetry", "CL_antisymmetry_alpha_deg")}
-             for s, f in rigid.items() if "CL_antisymmetry" in f}
+    rigid = {f["speed_m_s"]: {k: f[k] for k in ("CL_antisymmetry", "CL_antisymmetry_alpha_deg")}
+             for f in fits if f["inflation_mL"] == 0 and "CL_antisymmetry" in f}
     write_json(out / "soft_wing_glider.json", {"rows": rows, "max_efficiency": top,
-                                               "rigid_antisymmetry": rigid,
+                                               "lift_fit": fits, "rigid_antisymmetry": rigid,
                                                "roll": roll_rows}, comm)
     if comm.rank == 0:
         def pct(x):
             return "-" if x != x else f"{x:+.1f} %"
+
+        def angle(x):
+            return "-" if x != x else f"{x:+.2f}"
 
         lines = ["| U [m/s] | inflation [mL] | best L/D | at alpha [deg] | peak L/D (parabola) "
                  "| at alpha [deg] | gain of peaks | gain at rigid's best alpha |",
@@ -154,6 +170,15 @@ def main(argv=None) -> int:
                   for r in top]
         lines += [f"\n0 mL at {s:g} m/s: max |CL(a) + CL(-a)| = {100 * f['CL_antisymmetry']:.1f} "
                   f"% of CL({f['CL_antisymmetry_alpha_deg']:g} deg)" for s, f in rigid.items()]
+        lines += ["\nStraight lines through the converged angles (x_ac: aerodynamic centre aft "
+                  "of the moment reference point, in chords):\n",
+                  "| U [m/s] | inflation [mL] | points | dCL/dalpha [1/deg] | R^2 | zero-lift "
+                  "alpha [deg] | CM line at 0 deg | dCM/dalpha [1/deg] | x_ac [c] | mean CD |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {f['speed_m_s']:g} | {f['inflation_mL']:g} | {f['points_converged']} | "
+                  f"{f['CL_slope_per_deg']:.4f} | {f['CL_R2']:.4f} | {angle(f['alpha_L0_deg'])} | "
+                  f"{f['CM_0']:+.4f} | {f['CM_slope_per_deg']:+.5f} | "
+                  f"{f['x_ac_aft_of_ref_c']:+.3f} | {f['CD_mean']:.4f} |" for f in fits]
         (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
         for s in speeds:

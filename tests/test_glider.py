@@ -282,6 +282,7 @@ def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
     new = {p.relative_to(tmp_path) for p in tmp_path.rglob("*")} - set(files)
     assert {p.parts[0] for p in new} <= {"efficiency.csv", "max_efficiency.csv",
                                          "max_efficiency.md", "soft_wing_glider.json",
+                                         "lift_fit.csv",
                                          "efficiency_U0.26.png", "pitch_U0.26.png"}, new
     rows = json.loads((tmp_path / "soft_wing_glider.json").read_text())["rows"]
     assert [(r["speed_m_s"], r["inflation_mL"], r["alpha_deg"]) for r in rows] == [
@@ -441,7 +442,8 @@ def test_fit_summary_antisymmetry_over_converged_pairs():
     from fsi.glider.polar import fit_summary
 
     def row(a, ok=True, d=0.0):
-        return {"alpha_deg": a, "CL": 0.05 * a + d, "CD": 0.05, "eta": a, "converged": ok}
+        return {"alpha_deg": a, "CL": 0.05 * a + d, "CD": 0.05, "CM_pitch": 0.0, "eta": a,
+                "converged": ok}
 
     rows = [row(a) for a in (-8, -4, 0, 4, 8)]
     rows[1] = row(-4, d=0.004)
@@ -451,6 +453,34 @@ def test_fit_summary_antisymmetry_over_converged_pairs():
     fit = fit_summary(rows)
     assert fit["CL_antisymmetry"] == pytest.approx(0.02) and fit["CL_antisymmetry_alpha_deg"] == 4
     assert "CL_antisymmetry" not in fit_summary([row(0), row(4), row(8)])
+
+
+def test_fit_summary_zero_lift_angle_and_aerodynamic_centre():
+    """A cambered wing's lines CL = 0.04 (a + 3), CM = -0.02 + 0.003 a: zero lift at -3 deg;
+    the lift acts where CM does not change with it, 0.003 / 0.04 = 0.075 c ahead of the
+    reference point (x_ac = -0.075 c). An unconverged point (NaN) does not enter the fits."""
+    from fsi.glider.polar import fit_summary
+
+    rows = [{"alpha_deg": a, "CL": 0.04 * (a + 3), "CD": 0.06 + 1e-3 * a * a,
+             "CM_pitch": -0.02 + 0.003 * a, "eta": 0.04 * (a + 3) / (0.06 + 1e-3 * a * a),
+             "converged": True} for a in (-8, -4, 0, 4, 8)]
+    rows.append({"alpha_deg": 10, "CL": float("nan"), "CD": float("nan"),
+                 "CM_pitch": float("nan"), "eta": float("nan"), "converged": False})
+    fit = fit_summary(rows)
+    assert fit["points_converged"] == 5 and fit["CL_R2"] == pytest.approx(1.0)
+    assert fit["CL_slope_per_deg"] == pytest.approx(0.04) and fit["CL_0"] == pytest.approx(0.12)
+    assert fit["alpha_L0_deg"] == pytest.approx(-3.0)
+    assert fit["CM_0"] == pytest.approx(-0.02) and fit["CM_slope_per_deg"] == pytest.approx(0.003)
+    assert fit["x_ac_aft_of_ref_c"] == pytest.approx(-0.075)
+    assert fit["CD_mean"] == pytest.approx(0.06 + 1e-3 * (64 + 16 + 0 + 16 + 64) / 5)
+    # a polar that bends at its ends: the line's intercept moves, the crossing does not
+    for r in rows[:5]:
+        r["CL"] += 0.05 if abs(r["alpha_deg"]) == 8 else 0.0
+    bent = fit_summary(rows)
+    assert bent["alpha_L0_deg"] == pytest.approx(-3.0)
+    assert -bent["CL_0"] / bent["CL_slope_per_deg"] == pytest.approx(-3.5)
+    # lift of one sign over the whole range: no zero-lift angle
+    assert math.isnan(fit_summary(rows[2:])["alpha_L0_deg"])
 
 
 def test_max_efficiency_gain_only_between_bracketed_maxima():

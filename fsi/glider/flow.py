@@ -18,11 +18,11 @@ D = F_x (wind axes, the flow along +x):
     C_L = \frac{F_z}{qS},\quad C_D = \frac{F_x}{qS},\quad
     C_{M,pitch} = \frac{M_y}{qSc},\quad C_{M,roll} = \frac{M_x}{qSb},\quad \eta = C_L / C_D,
 
-moments about the moment reference point, M_y > 0 nose up, M_x > 0 right-handed about +x (the
-right wing, y > 0, going down). Forces are the reactions of the discrete momentum equation at the
-wall nodes (consistent nodal forces), moments the sums of r x F over those nodes. On a half
-model the forces and the pitching moment are doubled and the side force and roll moment are zero
-by symmetry.
+moments about the moment reference point, M_y > 0 nose up, M_x > 0 right-handed about +x (x
+points aft: the right wing, y > 0, going up). Forces are the reactions of the discrete momentum
+equation at the wall nodes (consistent nodal forces), moments the sums of r x F over those
+nodes. On a half model the forces and the pitching moment are doubled and the side force and
+roll moment are zero by symmetry.
 """
 
 import logging

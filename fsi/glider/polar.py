@@ -17,6 +17,7 @@ import gc
 import hashlib
 import json
 import logging
+import math
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -191,7 +192,18 @@ def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines,
 
 
 def fit_summary(rows: list[dict]) -> dict:
-    """Lift slope and linearity (R^2 of CL against alpha), mean CD, max L/D and its angle.
+    r"""Straight-line fits of the converged points, mean CD, max L/D and its angle.
+
+    Least squares over the converged angles: :math:`C_L = C_{L,0} + C_{L\alpha}\alpha`
+    (``CL_0``, ``CL_slope_per_deg``, its ``CL_R2``) and :math:`C_M = C_{M,0} +
+    C_{M\alpha}\alpha` (pitch, ``CM_0``, ``CM_slope_per_deg``). The zero-lift angle
+    ``alpha_L0_deg`` is where the polar itself changes sign, interpolated linearly between the
+    two converged angles around it (the crossing nearest 0 deg; NaN if CL keeps its sign): the
+    line's :math:`-C_{L,0}/C_{L\alpha}` would shift with the curvature of the polar's ends.
+    A lift :math:`C_L` acting a distance :math:`d` aft of the
+    moment reference point gives :math:`C_M = C_{M,ac} - C_L d / c` (nose up positive), so the
+    aerodynamic centre lies ``x_ac_aft_of_ref_c`` = :math:`d/c = -C_{M\alpha}/C_{L\alpha}`
+    chords aft of it (negative: ahead of it).
 
     Where converged angles come in +-a pairs also the antisymmetry of a symmetric glider's
     lift: ``CL_antisymmetry`` = max |CL(a) + CL(-a)| / |CL(a_top)| over the pairs, a_top the
@@ -211,6 +223,15 @@ def fit_summary(rows: list[dict]) -> dict:
         ss = np.sum((cl - cl.mean()) ** 2)
         out |= {"CL_slope_per_deg": slope, "CL_0": icpt,
                 "CL_R2": 1 - np.sum((cl - (slope * a + icpt)) ** 2) / ss if ss > 0 else 1.0}
+        cm_slope, cm_0 = np.polyfit(a, [r["CM_pitch"] for r in ok], 1)
+        out |= {"CM_slope_per_deg": cm_slope, "CM_0": cm_0}
+        if slope != 0:
+            out["x_ac_aft_of_ref_c"] = -cm_slope / slope
+        order = np.argsort(a)
+        a, cl = a[order], cl[order]
+        cross = [a[i] - cl[i] * (a[i + 1] - a[i]) / (cl[i + 1] - cl[i])
+                 for i in range(len(a) - 1) if cl[i] * cl[i + 1] <= 0 and cl[i] != cl[i + 1]]
+        out["alpha_L0_deg"] = float(min(cross, key=abs)) if cross else math.nan
     if ok:
         best = max(ok, key=lambda r: r["eta"])
         out |= {"CD_mean": float(np.mean([r["CD"] for r in ok])), "eta_max": best["eta"],
