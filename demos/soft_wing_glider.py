@@ -17,7 +17,8 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
 * ``lift_fit.csv`` (and a table in ``max_efficiency.md``): straight lines through each polar's
   converged points: lift slope and R^2, zero-lift angle, CM_pitch at 0 and its slope, the
   aerodynamic centre aft of the moment reference point and the mean CD
-  (``fsi.glider.polar.fit_summary``);
+  (``fsi.glider.polar.fit_summary``); ``lift_fit.png``: the zero-lift angle, CM_pitch at 0
+  and the aerodynamic centre against inflation, one curve per speed;
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
   with several speeds also ``efficiency_speeds.png``, one panel per speed;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
@@ -51,6 +52,7 @@ from fsi.glider.softwing import (
     max_efficiency,
     plot_by_inflation,
     plot_by_speed,
+    plot_lift_fit,
     roll_point,
     soft_polar,
 )
@@ -190,6 +192,8 @@ def main(argv=None) -> int:
         if len(speeds) > 1:
             plot_by_speed(out / "efficiency_speeds.png", rows, "eta", "CL/CD",
                           "soft-wing glider: L/D at each speed")
+        if fits:
+            plot_lift_fit(out / "lift_fit.png", fits)
         if roll_rows:
             from fsi.plotting import plot_curves
 

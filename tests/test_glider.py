@@ -271,23 +271,29 @@ def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
     from fsi.glider.softwing import SoftGliderRun, soft_polar
 
     run = SoftGliderRun(preset="tiny", model="laminar")
-    done = soft_polar(run, 0.26, 0.0, [2.0], tmp_path / "U0.26" / "0mL", tmp_path / "sections",
-                      MPI.COMM_SELF)
+    done = soft_polar(run, 0.26, 0.0, [0.0, 2.0], tmp_path / "U0.26" / "0mL",
+                      tmp_path / "sections", MPI.COMM_SELF)
     files = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
     r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out", str(tmp_path),
                         "--preset", "tiny", "--model", "laminar", "--speed", "0.26,0.35",
                         "--inflation", "0,15", "--aoa", "0,2", "--summary-only", "-q"],
                        capture_output=True, text=True)
-    assert r.returncode == 3 and "7 of the points asked for are not done" in r.stderr
+    assert r.returncode == 3 and "6 of the points asked for are not done" in r.stderr
     new = {p.relative_to(tmp_path) for p in tmp_path.rglob("*")} - set(files)
     assert {p.parts[0] for p in new} <= {"efficiency.csv", "max_efficiency.csv",
                                          "max_efficiency.md", "soft_wing_glider.json",
-                                         "lift_fit.csv",
+                                         "lift_fit.csv", "lift_fit.png",
                                          "efficiency_U0.26.png", "pitch_U0.26.png"}, new
-    rows = json.loads((tmp_path / "soft_wing_glider.json").read_text())["rows"]
+    summary = json.loads((tmp_path / "soft_wing_glider.json").read_text())
+    rows = summary["rows"]
     assert [(r["speed_m_s"], r["inflation_mL"], r["alpha_deg"]) for r in rows] == [
-        (0.26, 0.0, 2.0)]
-    assert rows[0]["CL"] == done[0]["CL"]
+        (0.26, 0.0, 0.0), (0.26, 0.0, 2.0)]
+    assert [r["CL"] for r in rows] == [r["CL"] for r in done]
+    # the line through the one polar with two points: its slope is the secant's
+    (fit,) = summary["lift_fit"]
+    assert (fit["speed_m_s"], fit["inflation_mL"], fit["points_converged"]) == (0.26, 0.0, 2)
+    assert fit["CL_slope_per_deg"] == pytest.approx((done[1]["CL"] - done[0]["CL"]) / 2)
+    assert (tmp_path / "lift_fit.png").is_file()
     r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out",
                         str(tmp_path / "empty"), "--summary-only", "-q"],
                        capture_output=True, text=True)

@@ -298,3 +298,33 @@ def plot_by_speed(path, rows: list[dict], key: str, ylabel: str, title: str) -> 
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def plot_lift_fit(path, fits: list[dict]) -> None:
+    """Zero-lift angle, C_M,pitch at 0 deg and aerodynamic centre against inflation (rank 0).
+
+    ``fits`` are ``fit_summary`` results with ``speed_m_s`` and ``inflation_mL``: what the
+    inflation does to the lines through the polars, one curve per speed.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [("alpha_L0_deg", "zero-lift alpha [deg]"), ("CM_0", "CM pitch at 0 deg (line)"),
+              ("x_ac_aft_of_ref_c", "aerodynamic centre aft of ref. [c]")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(12, 3.5))
+    for u in sorted({f["speed_m_s"] for f in fits}):
+        at = sorted((f for f in fits if f["speed_m_s"] == u), key=lambda f: f["inflation_mL"])
+        for ax, (key, _) in zip(axes, panels, strict=True):
+            ax.plot([f["inflation_mL"] for f in at], [f.get(key, float("nan")) for f in at],
+                    "o-", ms=4, label=f"{u:.2f} m/s")
+    for ax, (_, label) in zip(axes, panels, strict=True):
+        ax.set_xlabel("inflation [mL]")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("soft-wing glider: lines through the polars", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
