@@ -199,11 +199,11 @@ def fit_summary(rows: list[dict]) -> dict:
     C_{M\alpha}\alpha` (pitch, ``CM_0``, ``CM_slope_per_deg``). The zero-lift angle
     ``alpha_L0_deg`` is where the polar itself changes sign, interpolated linearly between the
     two converged angles around it (the crossing nearest 0 deg; NaN if CL keeps its sign): the
-    line's :math:`-C_{L,0}/C_{L\alpha}` would shift with the curvature of the polar's ends.
-    A lift :math:`C_L` acting a distance :math:`d` aft of the
-    moment reference point gives :math:`C_M = C_{M,ac} - C_L d / c` (nose up positive), so the
-    aerodynamic centre lies ``x_ac_aft_of_ref_c`` = :math:`d/c = -C_{M\alpha}/C_{L\alpha}`
-    chords aft of it (negative: ahead of it).
+    line's :math:`-C_{L,0}/C_{L\alpha}` would shift with the curvature of the polar's ends. A
+    lift :math:`C_L` acting a distance :math:`d` aft of the moment reference point gives
+    :math:`C_M = C_{M,ac} - C_L d / c` (nose up positive), so the aerodynamic centre lies
+    ``x_ac_aft_of_ref_c`` = :math:`d/c = -C_{M\alpha}/C_{L\alpha}` chords aft of it
+    (negative: ahead of it; NaN for a flat lift line).
 
     Where converged angles come in +-a pairs also the antisymmetry of a symmetric glider's
     lift: ``CL_antisymmetry`` = max |CL(a) + CL(-a)| / |CL(a_top)| over the pairs, a_top the
@@ -225,8 +225,7 @@ def fit_summary(rows: list[dict]) -> dict:
                 "CL_R2": 1 - np.sum((cl - (slope * a + icpt)) ** 2) / ss if ss > 0 else 1.0}
         cm_slope, cm_0 = np.polyfit(a, [r["CM_pitch"] for r in ok], 1)
         out |= {"CM_slope_per_deg": cm_slope, "CM_0": cm_0}
-        if slope != 0:
-            out["x_ac_aft_of_ref_c"] = -cm_slope / slope
+        out["x_ac_aft_of_ref_c"] = -cm_slope / slope if slope != 0 else math.nan
         order = np.argsort(a)
         a, cl = a[order], cl[order]
         cross = [a[i] - cl[i] * (a[i + 1] - a[i]) / (cl[i + 1] - cl[i])
