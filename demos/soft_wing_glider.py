@@ -158,8 +158,8 @@ def main(argv=None) -> int:
         def pct(x):
             return "-" if x != x else f"{x:+.1f} %"
 
-        def angle(x):
-            return "-" if x != x else f"{x:+.2f}"
+        def num(x, spec):
+            return "-" if x != x else format(x, spec)
 
         lines = ["| U [m/s] | inflation [mL] | best L/D | at alpha [deg] | peak L/D (parabola) "
                  "| at alpha [deg] | gain of peaks | gain at rigid's best alpha |",
@@ -178,9 +178,10 @@ def main(argv=None) -> int:
                   "alpha [deg] | CM line at 0 deg | dCM/dalpha [1/deg] | x_ac [c] | mean CD |",
                   "|---|---|---|---|---|---|---|---|---|---|"]
         lines += [f"| {f['speed_m_s']:g} | {f['inflation_mL']:g} | {f['points_converged']} | "
-                  f"{f['CL_slope_per_deg']:.4f} | {f['CL_R2']:.4f} | {angle(f['alpha_L0_deg'])} | "
+                  f"{f['CL_slope_per_deg']:.4f} | {f['CL_R2']:.4f} | "
+                  f"{num(f['alpha_L0_deg'], '+.2f')} | "
                   f"{f['CM_0']:+.4f} | {f['CM_slope_per_deg']:+.5f} | "
-                  f"{f['x_ac_aft_of_ref_c']:+.3f} | {f['CD_mean']:.4f} |" for f in fits]
+                  f"{num(f['x_ac_aft_of_ref_c'], '+.3f')} | {f['CD_mean']:.4f} |" for f in fits]
         (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
         for s in speeds:

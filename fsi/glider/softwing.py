@@ -317,7 +317,7 @@ def plot_lift_fit(path, fits: list[dict]) -> None:
     for u in sorted({f["speed_m_s"] for f in fits}):
         at = sorted((f for f in fits if f["speed_m_s"] == u), key=lambda f: f["inflation_mL"])
         for ax, (key, _) in zip(axes, panels, strict=True):
-            ax.plot([f["inflation_mL"] for f in at], [f.get(key, float("nan")) for f in at],
+            ax.plot([f["inflation_mL"] for f in at], [f[key] for f in at],
                     "o-", ms=4, label=f"{u:.2f} m/s")
     for ax, (_, label) in zip(axes, panels, strict=True):
         ax.set_xlabel("inflation [mL]")
