@@ -15,7 +15,14 @@ from fsi.errors import ParameterError
 from fsi.fluid.benchmarks import manufactured
 from fsi.fluid.walldistance import distance_to_triangles, wall_distance
 from fsi.geometry.naca import naca4
-from fsi.glider.flow import REJECT_RISE, GliderCase, GliderFlow, friction_lines, resolved_scale
+from fsi.glider.flow import (
+    REJECT_RISE,
+    STALL_CFL_FACTOR,
+    GliderCase,
+    GliderFlow,
+    friction_lines,
+    resolved_scale,
+)
 from fsi.glider.geometry import (
     HULL,
     INLET,
@@ -140,7 +147,7 @@ def test_equal_order_p1_rates():
 
 
 def _tiny_case(**kw) -> GliderCase:
-    return GliderCase(preset="tiny", max_iterations=60, **({"model": "laminar"} | kw))
+    return GliderCase(**({"preset": "tiny", "max_iterations": 60, "model": "laminar"} | kw))
 
 
 def test_tiny_glider_mesh_and_loads():
@@ -224,7 +231,8 @@ def test_a_resume_keeps_unconverged_points_and_retry_recomputes_them(tmp_path):
     case = _tiny_case(aoa_deg=[4.0])
     case.max_iterations = 3
     first = run_glider_polar(case, tmp_path, comm=MPI.COMM_SELF, fields=False)[0]
-    assert not first["converged"] and first["iterations"] == 3
+    # 3 steps, then 3 more on from there with the lower CFL cap (the stalled continuation)
+    assert not first["converged"] and first["iterations"] == 6
     point = next((tmp_path / "points").glob("*.json"))
     stamp = point.stat().st_mtime_ns
     kept = run_glider_polar(case, tmp_path, comm=MPI.COMM_SELF, fields=False)[0]
@@ -407,6 +415,26 @@ def test_a_diverged_angle_is_restarted_from_uniform_flow_then_with_step_rejectio
     assert row["warm_start_diverged_from_deg"] == 0.0
     assert row["wall_time_s"] == pytest.approx(flow.setup_time_s + 60.0)
     assert flow.flow.settings.reject_rise == 0.0  # the flow's own settings are kept
+
+
+def test_a_stalled_angle_goes_on_from_its_last_state_to_the_same_flow():
+    """An angle that used up its pseudo steps is continued from where it stopped with the
+    CFL cap lowered by STALL_CFL_FACTOR: it reaches the steady state of an uninterrupted
+    solve, and the row counts the steps of both attempts (laminar, tiny mesh, 4 deg: 25
+    steps uninterrupted; 15, then 10 more)."""
+    model = GliderModel(GliderGeometry(), 4.0)
+    whole = GliderFlow(model, _tiny_case(), MPI.COMM_SELF).solve_with_restarts()
+    assert whole["converged"] and "restarts" not in whole
+    flow = GliderFlow(model, _tiny_case(max_iterations=15), MPI.COMM_SELF)
+    row = flow.solve_with_restarts()
+    assert row["converged"] and 15 < row["iterations"] <= 30
+    cap = STALL_CFL_FACTOR * _tiny_case().cfl_max
+    assert row["restarts"] == [f"on from step 15 with CFL cap {cap:g}"]
+    assert [h["iteration"] for h in flow.history] == list(range(1, row["iterations"] + 1))
+    assert max(h["cfl"] for h in flow.history[15:]) == pytest.approx(cap)
+    assert flow.flow.settings.cfl_max == _tiny_case().cfl_max  # the flow's own settings kept
+    for key in ("CL", "CD", "CM_pitch"):
+        assert row[key] == pytest.approx(whole[key], rel=1e-5), key
 
 
 def test_start_from_leaves_the_neighbour_as_it_was():

@@ -94,7 +94,9 @@ class GliderCase:
             wall function for cells far thicker than the boundary layer).
         preset: mesh preset (tiny|coarse|default|fine).
         half: half model with a symmetry plane (both wings alike).
-        max_iterations: pseudo time steps per angle.
+        max_iterations: pseudo time steps per angle; an angle that used them up without
+            diverging gets as many again, on from its last state with the CFL cap lowered by
+            ``STALL_CFL_FACTOR`` (if that leaves it >= 2).
         cfl_max: cap of the pseudo-time CFL number (from 2, x1.1 per step); lower it (10-20)
             where the default diverges in the transient.
         cl_tol: converged when CL and CD changed by less than this over the last 10 steps.
@@ -161,6 +163,10 @@ in core on a 24 GB machine with 2 ranks)."""
 REJECT_RISE = 10.0
 """The last restart of a diverged angle rejects pseudo steps whose residual rose above this
 factor of the lowest (:meth:`GliderFlow.solve_with_restarts`)."""
+
+STALL_CFL_FACTOR = 0.3
+"""An angle that used up its pseudo steps without diverging is continued from its last state
+with the CFL cap lowered by this factor (:meth:`GliderFlow.solve_with_restarts`)."""
 
 
 def resolved_scale(case: GliderCase) -> float:
@@ -424,7 +430,7 @@ class GliderFlow:
         return np.array([co["CL"], co["CD"]])
 
     def solve_with_restarts(self) -> dict:
-        """:meth:`solve`, and where it diverges, solve again from uniform flow.
+        """:meth:`solve`; where it diverges, again from uniform flow; where it stalls, on.
 
         The restarts, each only if the one before diverged:
 
@@ -436,10 +442,20 @@ class GliderFlow:
            47 and converged with rejection in 80 steps, 2 of them rejected, to the C_L and
            C_D of the 0.50 m/s polar's warm start to 4 digits).
 
-        A point that converges in an attempt is what the attempts before it would give, so a
-        result cached from before step 3 existed is still the result of this method. The
-        row's ``wall_time_s`` counts every attempt; ``warm_start_diverged_from_deg`` and
-        ``restarts`` say which were made.
+        If the last of these used up its ``max_iterations`` pseudo steps without diverging
+        (stalled: on the soft glider at 0.55 m/s the residual stops at about 1e-6 and C_L
+        cycles by +-0.0015 with a period of about 30 steps at the CFL cap 100), the pseudo
+        time goes on from its last state with the cap lowered by ``STALL_CFL_FACTOR``, for up
+        to ``max_iterations`` more steps, if the lowered cap is still >= 2 (measured at 60 mL,
+        4 deg: after 200 steps cycling at the cap 100 it converged in 26 more at the cap 30,
+        to C_L 2.6e-4 from where the cap 30 from the 2 deg flow converges in 34 steps).
+
+        A point that converges in an attempt is what the attempts before it would give, and
+        the stalled continuation only follows a point that did not converge, so a converged
+        result cached from before step 3 or the continuation existed is still the result of
+        this method. The row's ``wall_time_s`` counts every attempt; ``iterations`` counts
+        the steps of a stalled attempt and its continuation together;
+        ``warm_start_diverged_from_deg`` and ``restarts`` say which attempts were made.
         """
         row = self.solve()
         solving = row["wall_time_s"] - self.setup_time_s
@@ -458,6 +474,11 @@ class GliderFlow:
             row = self.solve()
             solving += row["wall_time_s"] - self.setup_time_s
             restarts.append(attempt)
+        if not row["converged"] and row["iterations"] > 0 and \
+                STALL_CFL_FACTOR * self.flow.settings.cfl_max >= 2.0:
+            row, attempt = self._continue_stalled(row)
+            solving += row.pop("continued_s")
+            restarts.append(attempt)
         self.flow.settings = plain
         if restarts:
             row["wall_time_s"] = solving + self.setup_time_s  # every attempt, one mesh
@@ -465,6 +486,35 @@ class GliderFlow:
             if failed_from is not None:
                 row["warm_start_diverged_from_deg"] = failed_from
         return row
+
+    def _continue_stalled(self, row: dict) -> tuple[dict, str]:
+        """More pseudo steps from the last state of the stalled solve of ``row``, CFL lower.
+
+        Returns the row of the continuation (the stalled ``row`` if it diverged; its
+        solving time in ``continued_s``) and the attempt's description.
+        """
+        cap = STALL_CFL_FACTOR * self.flow.settings.cfl_max
+        log.warning("alpha %+.1f deg did not settle in %d pseudo steps (C_L still moved by "
+                    "%.2g over the last %d): on from there with the CFL capped at %g",
+                    self.model.alpha_deg, row["iterations"], row["CL_spread"], MONITOR_WINDOW,
+                    cap)
+        stalled, settings = self.history, self.flow.settings
+        self.flow.settings = replace(settings, cfl_max=cap,
+                                     cfl_initial=min(self.case.warm_cfl, cap))
+        try:
+            more = self.solve()
+        finally:
+            self.flow.settings = settings
+        attempt = f"on from step {row['iterations']} with CFL cap {cap:g}"
+        spent = more["wall_time_s"] - self.setup_time_s
+        if more["iterations"] < 0:
+            self.history = stalled
+            return {**row, "continued_s": spent}, attempt + " (diverged)"
+        n = row["iterations"]
+        self.history = stalled + [{**h, "iteration": h["iteration"] + n} for h in self.history]
+        more["iterations"] += n
+        more["continued_s"] = spent
+        return more, attempt
 
     def solve(self) -> dict:
         """Converge the steady flow; a diverging solve gives NaN coefficients, not an error."""
