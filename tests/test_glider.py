@@ -13,11 +13,11 @@ from mpi4py import MPI
 import fsi  # noqa: F401  (dolfinx_solver first)
 from fsi.errors import ParameterError
 from fsi.fluid.benchmarks import manufactured
+from fsi.fluid.ns import STALL_CFL_FACTOR
 from fsi.fluid.walldistance import distance_to_triangles, wall_distance
 from fsi.geometry.naca import naca4
 from fsi.glider.flow import (
     REJECT_RISE,
-    STALL_CFL_FACTOR,
     GliderCase,
     GliderFlow,
     friction_lines,

@@ -130,6 +130,42 @@ def test_step_rejection_on_every_rise_still_reaches_the_steady_state():
         assert results[1.0001][key] == pytest.approx(results[0.0][key], rel=1e-3), key
 
 
+def test_a_stalled_section_solve_goes_on_to_the_same_flow():
+    """A steady solve cut short (half the pseudo steps the plain one needs) goes on from
+    where it stopped with the CFL cap lowered by STALL_CFL_FACTOR and reaches the plain
+    solve's CL and CD; the report counts the steps of both parts and keeps one history.
+    Laminar NACA 0012 at Re 1000, 4 deg (24 steps; 12, then 8 more, CL 1.3e-4 apart)."""
+    import dataclasses
+
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.ns import STALL_CFL_FACTOR
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     model="laminar", aoa_deg=[4.0])
+    opts = AirfoilMesh(farfield_chords=20, surface_cells=60)
+    plain = SectionFlow(case, opts, MPI.COMM_SELF)
+    plain.set_alpha(4.0)
+    whole = plain.converge()
+    assert whole.converged and whole.continued_from == 0
+    budget = whole.iterations // 2
+    flow = SectionFlow(case, opts, MPI.COMM_SELF)
+    settings = dataclasses.replace(flow.flow.settings, steady_max_it=budget)
+    flow.flow.settings = settings
+    flow.set_alpha(4.0)
+    report = flow.converge()
+    assert report.converged and report.continued_from == budget
+    assert report.continued_cfl_max == pytest.approx(STALL_CFL_FACTOR * settings.cfl_max)
+    assert [h["iteration"] for h in report.history] == list(range(1, report.iterations + 1))
+    assert budget < report.iterations <= 2 * budget
+    assert flow.flow.settings == settings  # the flow's own settings are put back
+    for key in ("CL", "CD"):
+        assert flow.coefficients()[key] == pytest.approx(plain.coefficients()[key],
+                                                         rel=1e-3), key
+
+
 @pytest.mark.slow
 def test_tmr_naca0012_sst(tmp_path):
     """NASA TMR's NACA 0012 (SST, Re 6e6, sharp TE) on the TMR mesh (340 cells per side,

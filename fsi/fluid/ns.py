@@ -251,6 +251,10 @@ class StepReport:
     residual: float
     wall_time_s: float
     history: list = field(default_factory=list)
+    continued_from: int = 0
+    """A stalled solve's step count if it went on with a lower CFL cap (0: it did not)."""
+    continued_cfl_max: float = 0.0
+    continuation_diverged: bool = False
 
 
 WALL_PENALTY_CB = 4.0
@@ -1126,3 +1130,53 @@ def steady_with_retry(flow: IncompressibleFlow, solve: Callable[[], StepReport])
                                    f"{second}") from None
         finally:
             flow.settings = settings
+
+
+STALL_CFL_FACTOR = 0.3
+"""A steady solve that used up its pseudo steps without diverging goes on from its last state
+with the CFL cap lowered by this factor (:func:`continue_stalled`)."""
+
+
+def continue_stalled(flow: IncompressibleFlow, report: StepReport,
+                     solve: Callable[[], StepReport],
+                     cfl_initial: float | None = None) -> StepReport:
+    """More pseudo steps for a stalled steady solve, from where it stopped, with a lower cap.
+
+    A solve that used up ``steady_max_it`` steps with a finite residual may be cycling at its
+    CFL cap rather than drifting: the 3D soft glider at 0.55 m/s stopped at |R| ~ 1e-6 with
+    C_L cycling by +-0.0015 (period about 30 steps) at the cap 100, and at the cap 30 it
+    settled (:meth:`fsi.glider.flow.GliderFlow.solve_with_restarts`). ``solve()`` is called
+    once more with the cap lowered by ``STALL_CFL_FACTOR``, starting at ``cfl_initial``
+    (default: the lowered cap) and with the same budget. Nothing is done when the lowered
+    cap would be below 2.
+
+    Returns:
+        the continuation's report with the iterations and histories of both (the stalled
+        ``report`` itself if nothing was done or the continuation diverged, the state then
+        put back where the stalled solve left it); ``continued_from`` is the stalled
+        solve's step count when a continuation ran, and ``continued_cfl_max`` its cap.
+    """
+    settings = flow.settings
+    cap = STALL_CFL_FACTOR * settings.cfl_max
+    if report.converged or cap < 2.0:
+        return report
+    log.warning("steady solve did not settle in %d pseudo steps: on from there with the CFL "
+                "capped at %g", report.iterations, cap)
+    stalled = flow.snapshot()
+    flow.settings = replace(settings, cfl_max=cap,
+                            cfl_initial=cap if cfl_initial is None else min(cfl_initial, cap))
+    try:
+        more = solve()
+    except ConvergenceError as exc:
+        log.warning("the continuation diverged (%s): back to the stalled state", exc)
+        flow.restore(stalled)
+        return replace(report, continued_from=report.iterations, continued_cfl_max=cap,
+                       continuation_diverged=True)
+    finally:
+        flow.settings = settings
+    n = report.iterations
+    return StepReport(more.converged, n + more.iterations, more.residual,
+                      report.wall_time_s + more.wall_time_s,
+                      report.history + [{**h, "iteration": h["iteration"] + n}
+                                        for h in more.history],
+                      continued_from=n, continued_cfl_max=cap)

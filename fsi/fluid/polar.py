@@ -17,7 +17,14 @@ from mpi4py import MPI
 
 from fsi.errors import ConvergenceError, ParameterError
 from fsi.fluid.airfoil import FARFIELD, WALL, AirfoilMesh, airfoil_mesh, profile_from_name
-from fsi.fluid.ns import WALL_LAWS, Farfield, FlowSettings, IncompressibleFlow, Wall
+from fsi.fluid.ns import (
+    WALL_LAWS,
+    Farfield,
+    FlowSettings,
+    IncompressibleFlow,
+    Wall,
+    continue_stalled,
+)
 from fsi.results import write_csv, write_json
 
 log = logging.getLogger("fsi.fluid")
@@ -261,11 +268,17 @@ class SectionFlow:
     def converge(self):
         """Steady solve from the current state, converged on the monitored coefficients.
 
-        Returns the flow's StepReport; raises ConvergenceError on divergence (the state
-        before the failing step is kept).
+        A solve that uses up its pseudo steps without diverging goes on from there with a
+        lower CFL cap (:func:`~fsi.fluid.ns.continue_stalled`). Returns the flow's
+        StepReport; raises ConvergenceError on divergence (the state before the failing step
+        is kept).
         """
         self.at_freestream = False
-        return self.flow.solve_steady(monitor=self._monitor, monitor_tol=self.case.cl_tol)
+
+        def steady():
+            return self.flow.solve_steady(monitor=self._monitor, monitor_tol=self.case.cl_tol)
+
+        return continue_stalled(self.flow, steady(), steady)
 
     def coefficients(self) -> dict:
         c, U = self.case.chord_m, self.case.speed

@@ -45,6 +45,7 @@ from fsi.fluid.ns import (
     Outlet,
     Slip,
     Wall,
+    continue_stalled,
     steady_with_retry,
 )
 from fsi.geometry.meshing import mesh_from_gmsh
@@ -164,9 +165,6 @@ REJECT_RISE = 10.0
 """The last restart of a diverged angle rejects pseudo steps whose residual rose above this
 factor of the lowest (:meth:`GliderFlow.solve_with_restarts`)."""
 
-STALL_CFL_FACTOR = 0.3
-"""An angle that used up its pseudo steps without diverging is continued from its last state
-with the CFL cap lowered by this factor (:meth:`GliderFlow.solve_with_restarts`)."""
 
 
 def resolved_scale(case: GliderCase) -> float:
@@ -442,13 +440,14 @@ class GliderFlow:
            47 and converged with rejection in 80 steps, 2 of them rejected, to the C_L and
            C_D of the 0.50 m/s polar's warm start to 4 digits).
 
-        If the last of these used up its ``max_iterations`` pseudo steps without diverging
-        (stalled: on the soft glider at 0.55 m/s the residual stops at about 1e-6 and C_L
-        cycles by +-0.0015 with a period of about 30 steps at the CFL cap 100), the pseudo
-        time goes on from its last state with the cap lowered by ``STALL_CFL_FACTOR``, for up
-        to ``max_iterations`` more steps, if the lowered cap is still >= 2 (measured at 60 mL,
-        4 deg: after 200 steps cycling at the cap 100 it converged in 26 more at the cap 30,
-        to C_L 2.6e-4 from where the cap 30 from the 2 deg flow converges in 34 steps).
+        An attempt that uses up its ``max_iterations`` pseudo steps without diverging
+        (:meth:`solve`; stalled: on the soft glider at 0.55 m/s the residual stops at about
+        1e-6 and C_L cycles by +-0.0015 with a period of about 30 steps at the CFL cap 100),
+        the pseudo time goes on from its last state with the cap lowered by
+        ``STALL_CFL_FACTOR``, for up to ``max_iterations`` more steps, if the lowered cap is
+        still >= 2 (measured at 60 mL, 4 deg: after 200 steps cycling at the cap 100 it
+        converged in 26 more at the cap 30, to C_L 2.6e-4 from where the cap 30 from the 2 deg
+        flow converges in 34 steps). No restart follows it.
 
         A point that converges in an attempt is what the attempts before it would give, and
         the stalled continuation only follows a point that did not converge, so a converged
@@ -460,6 +459,8 @@ class GliderFlow:
         row = self.solve()
         solving = row["wall_time_s"] - self.setup_time_s
         failed_from, restarts = self.started_from, []
+        if "continued" in row:  # a stalled attempt does not diverge: no restart follows it
+            restarts.append(row.pop("continued"))
         plain = self._cold_settings  # the restarts are from uniform flow: CFL from 2
         attempts = [("uniform flow with step rejection", REJECT_RISE)]
         if failed_from is not None:
@@ -474,11 +475,8 @@ class GliderFlow:
             row = self.solve()
             solving += row["wall_time_s"] - self.setup_time_s
             restarts.append(attempt)
-        if not row["converged"] and row["iterations"] > 0 and \
-                STALL_CFL_FACTOR * self.flow.settings.cfl_max >= 2.0:
-            row, attempt = self._continue_stalled(row)
-            solving += row.pop("continued_s")
-            restarts.append(attempt)
+            if "continued" in row:
+                restarts.append(row.pop("continued"))
         self.flow.settings = plain
         if restarts:
             row["wall_time_s"] = solving + self.setup_time_s  # every attempt, one mesh
@@ -487,37 +485,13 @@ class GliderFlow:
                 row["warm_start_diverged_from_deg"] = failed_from
         return row
 
-    def _continue_stalled(self, row: dict) -> tuple[dict, str]:
-        """More pseudo steps from the last state of the stalled solve of ``row``, CFL lower.
-
-        Returns the row of the continuation (the stalled ``row`` if it diverged; its
-        solving time in ``continued_s``) and the attempt's description.
-        """
-        cap = STALL_CFL_FACTOR * self.flow.settings.cfl_max
-        log.warning("alpha %+.1f deg did not settle in %d pseudo steps (C_L still moved by "
-                    "%.2g over the last %d): on from there with the CFL capped at %g",
-                    self.model.alpha_deg, row["iterations"], row["CL_spread"], MONITOR_WINDOW,
-                    cap)
-        stalled, settings = self.history, self.flow.settings
-        self.flow.settings = replace(settings, cfl_max=cap,
-                                     cfl_initial=min(self.case.warm_cfl, cap))
-        try:
-            more = self.solve()
-        finally:
-            self.flow.settings = settings
-        attempt = f"on from step {row['iterations']} with CFL cap {cap:g}"
-        spent = more["wall_time_s"] - self.setup_time_s
-        if more["iterations"] < 0:
-            self.history = stalled
-            return {**row, "continued_s": spent}, attempt + " (diverged)"
-        n = row["iterations"]
-        self.history = stalled + [{**h, "iteration": h["iteration"] + n} for h in self.history]
-        more["iterations"] += n
-        more["continued_s"] = spent
-        return more, attempt
-
     def solve(self) -> dict:
-        """Converge the steady flow; a diverging solve gives NaN coefficients, not an error."""
+        """Converge the steady flow; a diverging solve gives NaN coefficients, not an error.
+
+        A solve that stalls goes on with a lower CFL cap from where it stopped
+        (:func:`~fsi.fluid.ns.continue_stalled`, from ``case.warm_cfl``); the row then has
+        ``continued``.
+        """
         t0 = time.perf_counter()
         try:
             def steady():
@@ -526,6 +500,7 @@ class GliderFlow:
 
             report = steady_with_retry(self.flow, steady) if self.case.retry_diverged \
                 else steady()
+            report = continue_stalled(self.flow, report, steady, cfl_initial=self.case.warm_cfl)
             converged, its = report.converged, report.iterations
             self.history = report.history
         except ConvergenceError as exc:
@@ -544,6 +519,10 @@ class GliderFlow:
                **{f"wall_y_plus_{k}": v for k, v in self.flow.wall_y_plus_summary().items()},
                "start_alpha_deg": float("nan") if self.started_from is None
                else self.started_from}
+        if its > 0 and report.continued_from:  # popped into "restarts" by the caller
+            row["continued"] = (f"on from step {report.continued_from} with CFL cap "
+                                f"{report.continued_cfl_max:g}"
+                                + (" (diverged)" if report.continuation_diverged else ""))
         log.info("alpha %+5.1f deg: CL %+.4f CD %.4f CM %+.4f L/D %+.2f (%s, %d it, %.0f s, "
                  "%d cells)", row["alpha_deg"], row["CL"], row["CD"], row["CM_pitch"],
                  row["eta"], "converged" if converged else "NOT converged", its,
