@@ -254,7 +254,9 @@ class StepReport:
     continued_from: int = 0
     """A stalled solve's step count if it went on with a lower CFL cap (0: it did not)."""
     continued_cfl_max: float = 0.0
+    """The lowered cap of that continuation."""
     continuation_diverged: bool = False
+    """The continuation diverged: the report and the state are the stalled solve's."""
 
 
 WALL_PENALTY_CB = 4.0
@@ -1151,10 +1153,11 @@ def continue_stalled(flow: IncompressibleFlow, report: StepReport,
     cap would be below 2.
 
     Returns:
-        the continuation's report with the iterations and histories of both (the stalled
-        ``report`` itself if nothing was done or the continuation diverged, the state then
-        put back where the stalled solve left it); ``continued_from`` is the stalled
-        solve's step count when a continuation ran, and ``continued_cfl_max`` its cap.
+        the continuation's report with the iterations and histories of both; ``report``
+        if nothing was done; the stalled ``report`` flagged ``continuation_diverged`` if the
+        continuation diverged, the state then put back where the stalled solve left it.
+        ``continued_from`` is the stalled solve's step count when a continuation ran, and
+        ``continued_cfl_max`` its cap.
     """
     settings = flow.settings
     cap = STALL_CFL_FACTOR * settings.cfl_max

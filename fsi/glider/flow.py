@@ -166,7 +166,6 @@ REJECT_RISE = 10.0
 factor of the lowest (:meth:`GliderFlow.solve_with_restarts`)."""
 
 
-
 def resolved_scale(case: GliderCase) -> float:
     """The case's length scale factor (auto: the laboratory glider's Re at the case's speed)."""
     return case.scale if case.scale > 0 else LAB_SPEED_M_S / case.speed_m_s
