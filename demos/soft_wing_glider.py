@@ -18,7 +18,8 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
   converged points: lift slope and R^2, zero-lift angle, CM_pitch at 0 and its slope, the
   aerodynamic centre aft of the moment reference point and the mean CD
   (``fsi.glider.polar.fit_summary``); ``lift_fit.png``: the zero-lift angle, CM_pitch at 0
-  and the aerodynamic centre against inflation, one curve per speed;
+  and the aerodynamic centre against inflation, one curve per speed; ``max_efficiency.md``
+  ends with the list of the points that did not converge (left out of maxima and lines);
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
   with several speeds also ``efficiency_speeds.png``, one panel per speed;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
@@ -182,6 +183,15 @@ def main(argv=None) -> int:
                   f"{num(f['alpha_L0_deg'], '+.2f')} | "
                   f"{f['CM_0']:+.4f} | {f['CM_slope_per_deg']:+.5f} | "
                   f"{num(f['x_ac_aft_of_ref_c'], '+.3f')} | {f['CD_mean']:.4f} |" for f in fits]
+        stalled = [r for r in rows if not r["converged"]]
+        if stalled:
+            lines += [f"\nNot converged, so left out of the maxima and the lines above "
+                      f"(`--retry` computes them again): {len(stalled)}\n"]
+            lines += [f"- {r['speed_m_s']:g} m/s, {r['inflation_mL']:g} mL, "
+                      f"{r['alpha_deg']:+g} deg ({r['iterations']} pseudo steps)"
+                      for r in stalled]
+            sys.stderr.write(f"soft_wing_glider: {len(stalled)} of the points done did not "
+                             f"converge (listed in {out / 'max_efficiency.md'})\n")
         (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
         for s in speeds:

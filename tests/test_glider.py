@@ -275,18 +275,20 @@ def test_inflated_soft_glider_lifts_more(tmp_path):
 
 def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
     """``--summary-only`` computes nothing (no point, no solid section): its tables hold
-    exactly the cached points of the speeds, inflations and angles asked for."""
+    exactly the cached points of the speeds, inflations and angles asked for, and list those
+    that did not converge."""
     from fsi.glider.softwing import SoftGliderRun, soft_polar
 
     run = SoftGliderRun(preset="tiny", model="laminar")
     done = soft_polar(run, 0.26, 0.0, [0.0, 2.0], tmp_path / "U0.26" / "0mL",
                       tmp_path / "sections", MPI.COMM_SELF)
     files = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
-    r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out", str(tmp_path),
-                        "--preset", "tiny", "--model", "laminar", "--speed", "0.26,0.35",
-                        "--inflation", "0,15", "--aoa", "0,2", "--summary-only", "-q"],
-                       capture_output=True, text=True)
+    summary_only = [sys.executable, "demos/soft_wing_glider.py", "--out", str(tmp_path),
+                    "--preset", "tiny", "--model", "laminar", "--speed", "0.26,0.35",
+                    "--inflation", "0,15", "--aoa", "0,2", "--summary-only", "-q"]
+    r = subprocess.run(summary_only, capture_output=True, text=True)
     assert r.returncode == 3 and "6 of the points asked for are not done" in r.stderr
+    assert "did not converge" not in r.stderr
     new = {p.relative_to(tmp_path) for p in tmp_path.rglob("*")} - set(files)
     assert {p.parts[0] for p in new} <= {"efficiency.csv", "max_efficiency.csv",
                                          "max_efficiency.md", "soft_wing_glider.json",
@@ -302,6 +304,16 @@ def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
     assert (fit["speed_m_s"], fit["inflation_mL"], fit["points_converged"]) == (0.26, 0.0, 2)
     assert fit["CL_slope_per_deg"] == pytest.approx((done[1]["CL"] - done[0]["CL"]) / 2)
     assert (tmp_path / "lift_fit.png").is_file()
+    # a point cached as not converged is listed, and left out of the lines
+    point = tmp_path / "U0.26" / "0mL" / "points" / "alpha_+02.000.json"
+    data = json.loads(point.read_text())
+    data["row"]["converged"] = False
+    point.write_text(json.dumps(data))
+    r = subprocess.run(summary_only, capture_output=True, text=True)
+    assert r.returncode == 3 and "1 of the points done did not converge" in r.stderr
+    table = (tmp_path / "max_efficiency.md").read_text()
+    assert f"- 0.26 m/s, 0 mL, +2 deg ({done[1]['iterations']} pseudo steps)" in table
+    assert json.loads((tmp_path / "soft_wing_glider.json").read_text())["lift_fit"] == []
     r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out",
                         str(tmp_path / "empty"), "--summary-only", "-q"],
                        capture_output=True, text=True)
