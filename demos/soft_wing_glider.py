@@ -183,14 +183,15 @@ def main(argv=None) -> int:
                   f"{num(f['alpha_L0_deg'], '+.2f')} | "
                   f"{f['CM_0']:+.4f} | {f['CM_slope_per_deg']:+.5f} | "
                   f"{num(f['x_ac_aft_of_ref_c'], '+.3f')} | {f['CD_mean']:.4f} |" for f in fits]
-        stalled = [r for r in rows if not r["converged"]]
-        if stalled:
+        unconverged = [r for r in rows if not r["converged"]]
+        if unconverged:
             lines += [f"\nNot converged, so left out of the maxima and the lines above "
-                      f"(`--retry` computes them again): {len(stalled)}\n"]
+                      f"(`--retry` computes them again): {len(unconverged)}\n"]
             lines += [f"- {r['speed_m_s']:g} m/s, {r['inflation_mL']:g} mL, "
-                      f"{r['alpha_deg']:+g} deg ({r['iterations']} pseudo steps)"
-                      for r in stalled]
-            sys.stderr.write(f"soft_wing_glider: {len(stalled)} of the points done did not "
+                      f"{r['alpha_deg']:+g} deg ("
+                      + (f"{r['iterations']} pseudo steps)" if r["iterations"] >= 0
+                         else "diverged)") for r in unconverged]
+            sys.stderr.write(f"soft_wing_glider: {len(unconverged)} of the points done did not "
                              f"converge (listed in {out / 'max_efficiency.md'})\n")
         (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))

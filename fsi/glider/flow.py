@@ -458,8 +458,6 @@ class GliderFlow:
         row = self.solve()
         solving = row["wall_time_s"] - self.setup_time_s
         failed_from, restarts = self.started_from, []
-        if "continued" in row:  # a stalled attempt does not diverge: no restart follows it
-            restarts.append(row.pop("continued"))
         plain = self._cold_settings  # the restarts are from uniform flow: CFL from 2
         attempts = [("uniform flow with step rejection", REJECT_RISE)]
         if failed_from is not None:
@@ -474,8 +472,8 @@ class GliderFlow:
             row = self.solve()
             solving += row["wall_time_s"] - self.setup_time_s
             restarts.append(attempt)
-            if "continued" in row:
-                restarts.append(row.pop("continued"))
+        if "continued" in row:  # only the last attempt can have stalled: it did not diverge
+            restarts.append(row.pop("continued"))
         self.flow.settings = plain
         if restarts:
             row["wall_time_s"] = solving + self.setup_time_s  # every attempt, one mesh
