@@ -202,7 +202,8 @@ def test_reynolds_similarity_of_scaled_gliders():
 
 
 def test_polar_resumes_and_recomputes_on_change(tmp_path):
-    """A second run with one more angle computes only that angle; --force recomputes all."""
+    """A second run with one more angle computes only that angle; --force recomputes all.
+    C_D(-2) = C_D(2) for the symmetric glider."""
     case = _tiny_case(aoa_deg=[0.0, 2.0])
     run_glider_polar(case, tmp_path, comm=MPI.COMM_SELF, fields=False)
     points = sorted((tmp_path / "points").glob("*.json"))
@@ -212,6 +213,9 @@ def test_polar_resumes_and_recomputes_on_change(tmp_path):
     assert [r["alpha_deg"] for r in rows] == [-2.0, 0.0, 2.0]
     after = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "points").glob("*.json")}
     assert all(after[k] == v for k, v in stamps.items()) and len(after) == 3
+    # the symmetric glider's drag is even in alpha (tiny meshes, not mirror images: 0.96 %)
+    summary = json.loads((tmp_path / "glider_polar.json").read_text())
+    assert summary["CD_asymmetry"] < 0.02
     csv = (tmp_path / "glider_polar.csv").read_text().splitlines()
     assert csv[0] == "alpha_deg,CL,CD,CM_pitch,CM_roll,eta,converged,iterations,wall_time_s"
     assert len(csv) == 4
@@ -349,6 +353,31 @@ def test_soft_glider_demo_bad_input_exit_2(tmp_path, args):
                         *args], capture_output=True, text=True)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "not allowed" in r.stderr, r.stderr
+
+
+def _sweep(angles, converged, fails=()):
+    """(angle, its start) in the order a polar computes them (:func:`_next_angle`)."""
+    from fsi.glider.polar import _next_angle
+
+    pending, starts, order = sorted(angles, key=lambda a: (abs(a), a)), dict.fromkeys(converged), []
+    while pending:
+        alpha, source = _next_angle(pending, starts)
+        pending.remove(alpha)
+        order.append((alpha, source))
+        if alpha not in fails:
+            starts[alpha] = None
+    return order
+
+
+def test_a_polar_sweeps_out_from_0_deg_and_goes_on_from_the_points_it_has():
+    """From nothing: 0 deg from uniform flow, then outwards, each angle from its converged
+    inner neighbour. An angle that failed starts nothing: the next one on that side starts
+    from the nearest converged angle. Extending a polar cached at 6 deg to 0..8 goes 4, 2, 0
+    inwards from it and 8 from 6 (no angle from uniform flow)."""
+    assert _sweep([-4, -2, 0, 2, 4], []) == [(0, None), (-2, 0), (2, 0), (-4, -2), (4, 2)]
+    assert _sweep([0, 2, 4, 6], [], fails=(2,)) == [(0, None), (2, 0), (4, 0), (6, 4)]
+    assert _sweep([0, 2, 4, 8], [6]) == [(4, 6), (2, 4), (0, 2), (8, 6)]
+    assert _sweep([2, 4], [], fails=(2,)) == [(2, None), (4, None)]
 
 
 def test_warm_start_from_the_turned_neighbour_gives_the_same_flow(tmp_path):
@@ -499,6 +528,39 @@ def test_fit_summary_antisymmetry_over_converged_pairs():
     fit = fit_summary(rows)
     assert fit["CL_antisymmetry"] == pytest.approx(0.02) and fit["CL_antisymmetry_alpha_deg"] == 4
     assert "CL_antisymmetry" not in fit_summary([row(0), row(4), row(8)])
+
+
+def test_mirrored_mean_drag_of_a_one_sided_polar():
+    """C_D = 0.04 + 1e-3 a^2 is even: the polar on 0..8 deg gives the mean of -8..8 (the
+    9-angle mean, 0.04 + 0.240 / 9); where both sides converged their mean counts, and their
+    difference is the asymmetry. Gaps in the |alpha| steps, no 0 deg, or a glider that is
+    not symmetric: no mirrored mean."""
+    from fsi.glider.polar import fit_summary
+
+    def row(a, d=0.0):
+        cd = 0.04 + 1e-3 * a * a + d
+        return {"alpha_deg": a, "CL": 0.05 * a, "CD": cd, "CM_pitch": 0.0, "eta": 0.05 * a / cd,
+                "converged": True}
+
+    full = fit_summary([row(a) for a in range(-8, 9, 2)], symmetric=True)
+    assert full["CD_mean_mirrored"] == pytest.approx(full["CD_mean"])
+    assert full["CD_asymmetry"] < 1e-12
+    half = fit_summary([row(a) for a in range(0, 9, 2)], symmetric=True)
+    assert half["CD_mean_mirrored"] == pytest.approx(0.04 + 0.240 / 9)
+    assert half["CD_mean_mirrored_alpha_deg"] == 8 and "CD_asymmetry" not in half
+    assert half["CD_mean"] == pytest.approx(0.064)  # the plain mean of the angles computed
+    mixed = fit_summary([row(a) for a in (0, 2, 4, 6, 8)] + [row(-4, d=0.002)], symmetric=True)
+    assert mixed["CD_mean_mirrored"] == pytest.approx(0.04 + 0.240 / 9 + 2 * 0.001 / 9)
+    assert mixed["CD_asymmetry"] == pytest.approx(0.002 / 0.058)
+    for rows in ([row(a) for a in (0, 2, 6, 8)], [row(a) for a in (2, 4, 6)]):
+        assert "CD_mean_mirrored" not in fit_summary(rows, symmetric=True)
+    assert "CD_mean_mirrored" not in fit_summary([row(a) for a in range(0, 9, 2)])
+
+
+def test_only_a_finless_uncambered_glider_at_zero_incidence_is_up_down_symmetric():
+    assert GliderGeometry().up_down_symmetric
+    for kwargs in ({"fin": True}, {"incidence_deg": 2.0}, {"wing_section": "naca2409"}):
+        assert not GliderGeometry(**kwargs).up_down_symmetric, kwargs
 
 
 def test_fit_summary_zero_lift_angle_and_aerodynamic_centre():

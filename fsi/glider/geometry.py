@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from fsi.errors import ParameterError, check_ranges
-from fsi.geometry.naca import Profile, naca4
+from fsi.geometry.naca import Profile, naca4, parse_naca
 
 # Physical group tags: the water volume, then the boundary surfaces.
 FLUID = 1
@@ -116,6 +116,15 @@ class GliderGeometry:
     def reference_area_m2(self) -> float:
         """S = b c, the wing planform through the hull (the coefficients' area)."""
         return self.span_m * self.chord_m
+
+    @property
+    def up_down_symmetric(self) -> bool:
+        """Whether the glider is its own mirror image in the plane z = 0 of its body axes.
+
+        It is without a fin, at zero incidence and with an uncambered section; then its flow
+        at -alpha is that at alpha mirrored: C_L and C_M odd in alpha, C_D even.
+        """
+        return not self.fin and self.incidence_deg == 0 and parse_naca(self.wing_section)[0] == 0
 
     @property
     def moment_ref(self) -> np.ndarray:

@@ -70,15 +70,26 @@ def _start_path(point: Path) -> Path:
     return point.with_suffix(".start.npz")
 
 
-def _keep(last: dict, alpha: float, start) -> None:
-    """Make ``start`` (a flow, a start file or None) the start of the next angle on its side.
+IN_MEMORY_STARTS = 2
+"""Converged flows a polar keeps in memory as starts; older ones are read from their files."""
 
-    The side is that of ``alpha``; 0 deg starts both sides.
+
+def _next_angle(pending: list[float], starts: dict) -> tuple[float, float | None]:
+    """The angle to compute next and the converged angle it starts from (None: uniform flow).
+
+    The next angle is the pending one nearest to a converged angle, ties going to the smaller
+    |alpha| (then the smaller alpha), and it starts from that nearest converged angle (ties: the
+    smaller |alpha|). Without converged angles it is the pending angle of smallest |alpha|, from
+    uniform flow. From nothing this sweeps out from 0 deg, each angle from its converged inner
+    neighbour; a resumed or extended polar goes on from the points it has.
     """
-    for side in ((True, False) if alpha == 0 else (alpha >= 0,)):
-        last.pop(side, None)
-        if start is not None:
-            last[side] = start
+    def gap(a):
+        return min((abs(a - s) for s in starts), default=0.0)
+
+    alpha = min(pending, key=lambda a: (gap(a), abs(a), a))
+    if not starts:
+        return alpha, None
+    return alpha, min(starts, key=lambda s: (abs(alpha - s), abs(s), s))
 
 
 def load_point(path: Path, digest: str, comm, retry: bool = False) -> dict | None:
@@ -101,6 +112,10 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     angle, ``retry`` those cached as not converged. ``compute=False`` computes and writes
     nothing: it returns the cached points of the requested angles.
 
+    With ``case.warm_start`` each new angle starts from the nearest converged one, cached or
+    computed in this run (:func:`_next_angle`): from nothing the sweep goes out from 0 deg,
+    and an extended polar goes on from the points it has.
+
     Returns:
         the rows of all requested angles (with ``compute=False``: of those cached), sorted
         by angle.
@@ -121,34 +136,40 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     log.info("flat-plate friction of the %.4g m^2 wetted area: C_D laminar %.4f, turbulent "
              "%.4f", lines["wetted_area_m2"]["total"], lines["CD_friction_laminar"],
              lines["CD_friction_turbulent"])
+    symmetric = g.up_down_symmetric and sections is None
     t0 = time.perf_counter()
     angles = sorted(set(float(a) for a in case.aoa_deg), key=lambda a: (abs(a), a))
-    rows = {}
-    last = {}  # the last converged flow on each side of 0 deg (the start of the next angle)
-    for i, alpha in enumerate(angles, 1):
+    rows, pending = {}, []
+    starts = {}  # converged angle -> its flow (the latest ones) or its start file
+    for alpha in angles:
         path = _point_path(out, alpha)
         point = None if force else load_point(path, digest, comm, retry)
-        if point is not None:
-            rows[alpha] = point["row"]
-            log.info("angle %d of %d: alpha %+.1f deg %s before (%s)", i, len(angles), alpha,
-                     "done" if point["row"]["converged"] else "not converged", path.name)
-            # its start file is read only if a later angle needs it (the flow an uninterrupted
-            # run kept); a point cached without one (not converged, or cached before start
-            # files existed) leaves uniform flow, not an older neighbour
-            if case.warm_start:
-                start = _start_path(path)
-                found = comm.bcast(start.exists() if comm.rank == 0 else None, root=0)
-                _keep(last, alpha, start if found else None)
+        if point is None:
+            pending.append(alpha)
             continue
-        if not compute:
-            log.info("angle %d of %d: alpha %+.1f deg not computed yet", i, len(angles), alpha)
-            continue
-        log.info("angle %d of %d: alpha %+.1f deg", i, len(angles), alpha)
+        rows[alpha] = point["row"]
+        log.info("alpha %+.1f deg %s before (%s)", alpha,
+                 "done" if point["row"]["converged"] else "not converged", path.name)
+        # its start file is read only if an angle starts from it; a point cached without one
+        # (not converged, or cached before start files existed) starts nothing
+        start = _start_path(path)
+        if case.warm_start and comm.bcast(start.exists() if comm.rank == 0 else None, root=0):
+            starts[alpha] = start
+    if not compute:
+        for alpha in pending:
+            log.info("alpha %+.1f deg not computed yet", alpha)
+        pending = []
+    done, n_new = 0, len(pending)
+    while pending:
+        alpha, source = _next_angle(pending, starts if case.warm_start else {})
+        pending.remove(alpha)
+        done += 1
+        log.info("angle %d of %d to compute: alpha %+.1f deg", done, n_new, alpha)
+        path = _point_path(out, alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
-        side = alpha >= 0
-        if case.warm_start and side in last:
-            start = last.pop(side)
+        if source is not None:
+            start = starts[source]
             flow.start_from(SavedStart(start, comm) if isinstance(start, Path) else start)
         row = flow.solve_with_restarts()
         rows[alpha] = row
@@ -157,23 +178,34 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         write_json(path, {"hash": digest, "row": row, "history": flow.history,
                           "mesh": flow.mesh_info}, comm)
         flow.destroy()  # its LU factors now; a warm start needs only its mesh and fields
-        if case.warm_start:
-            if row["converged"]:
-                save_start(flow, _start_path(path))
-            _keep(last, alpha, flow if row["converged"] else None)
+        if case.warm_start and row["converged"]:
+            save_start(flow, _start_path(path))
+            starts[alpha] = flow
+            kept = [a for a, s in starts.items() if not isinstance(s, Path)]
+            for old in kept[:-IN_MEMORY_STARTS]:  # the oldest flows: their files from now on
+                starts[old] = _start_path(_point_path(out, old))
         del flow
-        gc.collect()  # the meshes that no side keeps
+        gc.collect()  # the meshes no longer kept
         _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
-                       lines, comm)
+                       lines, symmetric, comm)
     result = [rows[a] for a in sorted(rows)]
     if compute:
-        _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
-                       lines, comm)
+        fit = _write_summary(out, case, g, domain, mesh_opts, scale, rows,
+                             time.perf_counter() - t0, lines, symmetric, comm)
+        if "CD_mean" in fit:
+            log.info("%d of %d angles converged; mean C_D %.4f%s", fit["points_converged"],
+                     fit["points"], fit["CD_mean"], "" if "CD_mean_mirrored" not in fit else
+                     f", over -{fit['CD_mean_mirrored_alpha_deg']:g}.."
+                     f"{fit['CD_mean_mirrored_alpha_deg']:g} deg with C_D(-a) = C_D(a) "
+                     f"{fit['CD_mean_mirrored']:.4f}")
     return result
 
 
-def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines, comm):
+def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines, symmetric,
+                   comm):
+    """Write the polar's CSV, JSON, case file and figure; return its :func:`fit_summary`."""
     table = [rows[a] for a in sorted(rows)]
+    fit = fit_summary(table, symmetric)
     write_csv(out / "glider_polar.csv", COLUMNS, [[r[k] for k in COLUMNS] for r in table], comm)
     write_json(out / "glider_polar.json", {
         "rows": table, "scale": scale, "reynolds_hull": reynolds(g, case),
@@ -181,7 +213,8 @@ def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines,
         "reference_area_m2": g.reference_area_m2, "reference_chord_m": g.chord_m,
         "reference_span_m": g.span_m, "moment_ref_m": g.moment_ref.tolist(),
         "case": asdict(case), "glider": asdict(g), "domain": asdict(domain),
-        "mesh": asdict(mesh_opts), "elapsed_s": elapsed, **fit_summary(table)}, comm)
+        "mesh": asdict(mesh_opts), "elapsed_s": elapsed,
+        **fit}, comm)
     if comm.rank == 0:
         from fsi.config import write_case
 
@@ -189,9 +222,10 @@ def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines,
                    {k: [v if isinstance(v, (bool, int)) else float(v) for v in
                         (r[k] for r in table)] for k in COLUMNS})
         _plot(out / "glider_polar.png", table, case, g, lines)
+    return fit
 
 
-def fit_summary(rows: list[dict]) -> dict:
+def fit_summary(rows: list[dict], symmetric: bool = False) -> dict:
     r"""Straight-line fits of the converged points, mean CD, max L/D and its angle.
 
     Least squares over the converged angles: :math:`C_L = C_{L,0} + C_{L\alpha}\alpha`
@@ -208,6 +242,14 @@ def fit_summary(rows: list[dict]) -> dict:
     Where converged angles come in +-a pairs also the antisymmetry of a symmetric glider's
     lift: ``CL_antisymmetry`` = max |CL(a) + CL(-a)| / |CL(a_top)| over the pairs, a_top the
     largest paired angle (the acceptance asks for under 2 %).
+
+    For a ``symmetric`` glider (:attr:`GliderGeometry.up_down_symmetric`) C_D is even in
+    alpha, so a polar computed on one side of 0 deg gives the mean of the whole range:
+    ``CD_mean_mirrored`` is the mean over -A..A (A the largest converged |alpha|) with
+    C_D(-a) = C_D(a), each |a| counted twice (0 deg once) with the mean of the two sides where
+    both converged. It needs every |a| of the polar's step from 0 to A, else it is left out.
+    ``CD_asymmetry`` = max |CD(a) - CD(-a)| / CD(a) over the converged pairs checks the
+    assumption on a polar that has both sides.
     """
     ok = [r for r in rows if r["converged"] and np.isfinite(r["CL"])]
     out = {"points_converged": len(ok), "points": len(rows)}
@@ -231,10 +273,31 @@ def fit_summary(rows: list[dict]) -> dict:
         cross = [a[i] - cl[i] * (a[i + 1] - a[i]) / (cl[i + 1] - cl[i])
                  for i in range(len(a) - 1) if cl[i] * cl[i + 1] <= 0 and cl[i] != cl[i + 1]]
         out["alpha_L0_deg"] = float(min(cross, key=abs)) if cross else math.nan
+    if symmetric and ok:
+        out |= _mirrored_drag(ok)
     if ok:
         best = max(ok, key=lambda r: r["eta"])
         out |= {"CD_mean": float(np.mean([r["CD"] for r in ok])), "eta_max": best["eta"],
                 "eta_max_alpha_deg": best["alpha_deg"]}
+    return out
+
+
+def _mirrored_drag(ok: list[dict]) -> dict:
+    """``CD_mean_mirrored`` and ``CD_asymmetry`` of :func:`fit_summary` (symmetric glider)."""
+    sides = {}
+    for r in ok:
+        sides.setdefault(abs(r["alpha_deg"]), {})[r["alpha_deg"]] = r["CD"]
+    out = {}
+    pairs = [v for v in sides.values() if len(v) == 2]
+    if pairs:
+        out["CD_asymmetry"] = max(abs(a - b) / max(a, b) for a, b in (v.values() for v in pairs))
+    mags = np.array(sorted(sides))
+    steps = np.diff(mags)
+    if len(mags) >= 2 and mags[0] == 0 and np.allclose(steps, steps[0]):
+        cd = np.array([np.mean(list(sides[m].values())) for m in mags])
+        weight = np.where(mags == 0, 1.0, 2.0)
+        out |= {"CD_mean_mirrored": float(np.sum(weight * cd) / np.sum(weight)),
+                "CD_mean_mirrored_alpha_deg": float(mags[-1])}
     return out
 
 
