@@ -159,12 +159,10 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         for alpha in pending:
             log.info("alpha %+.1f deg not computed yet", alpha)
         pending = []
-    done, n_new = 0, len(pending)
-    while pending:
+    for i in range(1, len(pending) + 1):
         alpha, source = _next_angle(pending, starts if case.warm_start else {})
         pending.remove(alpha)
-        done += 1
-        log.info("angle %d of %d to compute: alpha %+.1f deg", done, n_new, alpha)
+        log.info("angle %d of %d to compute: alpha %+.1f deg", i, i + len(pending), alpha)
         path = _point_path(out, alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
@@ -213,8 +211,7 @@ def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines,
         "reference_area_m2": g.reference_area_m2, "reference_chord_m": g.chord_m,
         "reference_span_m": g.span_m, "moment_ref_m": g.moment_ref.tolist(),
         "case": asdict(case), "glider": asdict(g), "domain": asdict(domain),
-        "mesh": asdict(mesh_opts), "elapsed_s": elapsed,
-        **fit}, comm)
+        "mesh": asdict(mesh_opts), "elapsed_s": elapsed, **fit}, comm)
     if comm.rank == 0:
         from fsi.config import write_case
 
@@ -248,7 +245,7 @@ def fit_summary(rows: list[dict], symmetric: bool = False) -> dict:
     ``CD_mean_mirrored`` is the mean over -A..A (A the largest converged |alpha|) with
     C_D(-a) = C_D(a), each |a| counted twice (0 deg once) with the mean of the two sides where
     both converged. It needs every |a| of the polar's step from 0 to A, else it is left out.
-    ``CD_asymmetry`` = max |CD(a) - CD(-a)| / CD(a) over the converged pairs checks the
+    ``CD_asymmetry`` = max |CD(a) - CD(-a)| / max(CD(a), CD(-a)) over the converged pairs checks the
     assumption on a polar that has both sides.
     """
     ok = [r for r in rows if r["converged"] and np.isfinite(r["CL"])]
