@@ -381,7 +381,8 @@ def _laminar_wing_case():
 
 def test_soft_wing_two_way_coupling(tmp_path):
     """``fsi couple CASE.toml``: lift unloads the pressure-driven downward TE deflection, the
-    uninflated wing bends up; force and moment balance across the interface; outputs exist."""
+    uninflated wing bends up, the inflated one separates over more of its suction side; force
+    and moment balance across the interface; outputs exist."""
     import json
 
     from fsi.cli import main
@@ -396,6 +397,11 @@ def test_soft_wing_two_way_coupling(tmp_path):
     assert 0.0 < flat["two_way"]["te_dy_m"] < 1e-4  # lifted, by microns
     assert inflated["one_way"]["te_dy_m"] < -1e-3  # 18.8 kPa: millimetres down
     assert 0.0 < inflated["two_way"]["te_dy_m"] - inflated["one_way"]["te_dy_m"] < 1e-3
+    # the deflected tail adds to the suction side's laminar separation at Re 920
+    # (measured: 30 % -> 39 % of the upper surface under reversed flow; the lower surface
+    # only the strip ahead of the stagnation point, 1 %)
+    assert inflated["two_way"]["reversed_upper"] > flat["two_way"]["reversed_upper"] + 0.05
+    assert all(r["two_way"]["reversed_lower"] < 0.03 for r in records)
     for r in records:
         assert r["coupling_history"][-1]["relative"] < 1e-6
         assert r["force_balance"]["force_rel_difference"] < 1e-10

@@ -190,9 +190,14 @@ class SoftWingFSI:
                 "profile_lower_m": prof["lower"].tolist()}
 
     def _coefficients(self) -> dict:
+        """The section's coefficients and where it separates.
+
+        C_L, C_D (with its pressure and viscous parts), C_M, C_L/C_D, and the reversed-flow
+        fractions of the upper and lower surfaces.
+        """
         co = self.flow.coefficients()
-        return {"CL": co["CL"], "CD": co["CD"], "CM": co["CM"],
-                "CL_CD": co["CL"] / co["CD"] if co["CD"] else float("nan")}
+        return {**co, "CL_CD": co["CL"] / co["CD"] if co["CD"] else float("nan"),
+                **self.flow.reversed_flow()}
 
     def run_point(self, alpha_deg: float, volume_mL: float) -> dict:
         """One-way and two-way results at one angle and inflation.
@@ -243,9 +248,11 @@ class SoftWingFSI:
                       force_balance=self.driver.balance(),
                       wall_time_s=time.perf_counter() - t0)
         log.info("alpha %+5.1f deg, %5.1f mL (%.1f kPa): TE dy %.2f -> %.2f mm, CL %.4f -> "
-                 "%.4f, CD %.5f -> %.5f (%s, %d coupling iterations, %.0f s)", alpha_deg,
+                 "%.4f, CD %.5f -> %.5f, reversed flow upper %.1f -> %.1f %% (%s, %d coupling "
+                 "iterations, %.0f s)", alpha_deg,
                  volume_mL, pressure / 1e3, 1e3 * one["te_dy_m"], 1e3 * two["te_dy_m"],
-                 one["CL"], two["CL"], one["CD"], two["CD"],
+                 one["CL"], two["CL"], one["CD"], two["CD"], 100 * one["reversed_upper"],
+                 100 * two["reversed_upper"],
                  "converged" if converged else "NOT converged", len(history),
                  record["wall_time_s"])
         return record
@@ -295,7 +302,9 @@ def run_couple(parts: dict, out, comm=MPI.COMM_WORLD) -> list[dict]:
 TABLE = [("alpha_deg", None), ("inflation_mL", None), ("pressure_Pa", None),
          ("te_dy_m", "one_way"), ("te_dy_m", "two_way"), ("max_camber_m", "one_way"),
          ("max_camber_m", "two_way"), ("CL", "one_way"), ("CL", "two_way"),
-         ("CD", "one_way"), ("CD", "two_way"), ("CL_CD", "one_way"), ("CL_CD", "two_way"),
+         ("CD", "one_way"), ("CD", "two_way"), ("CD_pressure", "two_way"),
+         ("CL_CD", "one_way"), ("CL_CD", "two_way"), ("reversed_upper", "one_way"),
+         ("reversed_upper", "two_way"), ("reversed_lower", "two_way"),
          ("coupling_iterations", None), ("converged", None)]
 
 
@@ -358,8 +367,9 @@ def _figures(out: Path, records: list[dict], case: CoupleCase) -> None:
                     dpi=130)
         plt.close(fig)
     quantities = [("te_dy_m", "TE deflection [mm]", 1e3), ("CL", "CL", 1.0),
-                  ("CD", "CD", 1.0), ("CL_CD", "CL / CD", 1.0)]
-    fig, axes = plt.subplots(1, 4, figsize=(15, 3.4))
+                  ("CD", "CD", 1.0), ("CL_CD", "CL / CD", 1.0),
+                  ("reversed_upper", "upper surface reversed [%]", 100.0)]
+    fig, axes = plt.subplots(1, 5, figsize=(18.5, 3.4))
     for k, (alpha) in enumerate(sorted({r["alpha_deg"] for r in records})):
         rows = [r for r in records if r["alpha_deg"] == alpha and "two_way" in r]
         v = [r["inflation_mL"] for r in rows]
