@@ -409,7 +409,8 @@ def test_soft_wing_two_way_coupling(tmp_path):
     assert len(records) == 2
     for name in ("couple.csv", "case.toml", "summary.png"):
         assert (tmp_path / name).stat().st_size > 0
-    assert len(list((tmp_path / "profiles").glob("*.png"))) == 2
+    assert len(list((tmp_path / "profiles").glob("*.png"))) == 4  # profiles, C_p and C_f
+    assert len(list((tmp_path / "profiles").glob("*_surface.csv"))) == 2
 
 
 def test_time_windows_checkpoint_and_steady_fixed_point():

@@ -37,6 +37,11 @@ def test_laminar_polar_contract(tmp_path):
     assert 0.03 < four["reversed_upper"] < 0.3 and 0 < four["reversed_lower"] < 0.02
     assert (tmp_path / "polar.png").stat().st_size > 0
     assert (tmp_path / "velocity.bp").is_dir()
+    with open(tmp_path / "surface" / "alpha_+04.00.csv") as f:
+        surface = list(csv.DictReader(f))
+    assert list(surface[0]) == ["side", "x_over_c", "Cp", "Cf"]
+    assert {r["side"] for r in surface} == {"upper", "lower"}
+    assert (tmp_path / "surface" / "alpha_+00.00.png").stat().st_size > 0
     import tomllib
 
     case = tomllib.loads((tmp_path / "case.toml").read_text())
@@ -245,3 +250,44 @@ def test_the_angle_after_a_failed_factorisation_converges(monkeypatch):
     monkeypatch.undo()
     again = section.solve(4.0)
     assert again["converged"] and again["CL"] > 0.1
+
+
+def test_surface_distribution_integrates_to_the_forces():
+    """C_p and C_f along NACA 0012 at Re 1000: the facet sums of -p m and tau_w give the
+    pressure force exactly (midpoint rule, linear p) and the viscous force within 7 % of the
+    reaction's viscous part (measured 5 %: the cell's velocity gradient against the
+    consistent reaction); at 0 deg the two surfaces carry the same C_p (symmetry) and
+    no C_f < 0; at 4 deg the suction side's trailing edge has C_f < 0 (measured 15 % of its
+    length) and the stagnation point C_p > 1 (viscous, at Re 1000 measured 1.2)."""
+    import math
+
+    import numpy as np
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     model="laminar")
+    section = SectionFlow(case, AirfoilMesh(farfield_chords=20, surface_cells=60, h_far=2.0))
+    q = 0.5 * case.speed**2
+    for alpha in (0.0, 4.0):
+        row = section.solve(alpha)
+        assert row["converged"]
+        f = section.flow.wall_distribution(section.walls)
+        a = math.radians(alpha)
+        drag = np.array([math.cos(a), math.sin(a)])
+        pressure = -(f["p"][:, None] * f["m"] * f["ds"][:, None]).sum(axis=0)
+        viscous = (f["tau"] * f["ds"][:, None]).sum(axis=0)
+        assert pressure @ drag / q == pytest.approx(row["CD_pressure"], rel=1e-10)
+        assert viscous @ drag / q == pytest.approx(row["CD_viscous"], rel=0.07)
+        d = section.surface_distribution()
+        up, low = d["upper"], d["lower"]
+        assert np.all(np.diff(up["x_over_c"]) >= 0) and 0 <= up["x_over_c"][0] < 0.02
+        if alpha == 0.0:
+            cp_low = np.interp(up["x_over_c"], low["x_over_c"], low["Cp"])
+            assert np.max(np.abs(up["Cp"] - cp_low)) < 0.02
+            assert up["separated"] == low["separated"] == 0.0
+        else:
+            assert 0.05 < up["separated"] < 0.3 and low["separated"] < 0.02
+            assert np.max(low["Cp"]) > 1.0
+    section.flow.destroy()

@@ -31,7 +31,7 @@ from fsi.coupling.partitioned import CouplingError, PartitionedFSI
 from fsi.errors import ConvergenceError, ParameterError, check_ranges
 from fsi.fluid.airfoil import AirfoilMesh
 from fsi.fluid.interface import FlowInterface
-from fsi.fluid.polar import SOFT_WALL, PolarCase, SectionFlow
+from fsi.fluid.polar import SOFT_WALL, PolarCase, SectionFlow, write_surface
 from fsi.geometry import softwing as sw
 from fsi.results import write_json
 from fsi.solid.interface import SolidInterface
@@ -263,7 +263,8 @@ def run_couple(parts: dict, out, comm=MPI.COMM_WORLD) -> list[dict]:
 
     Writes couple.json (every point, one-way and two-way, coupling histories), couple.csv,
     case.toml (the resolved case with a results table), a PNG of both profiles per point
-    (profiles/) and summary.png. An angle stops at its first failed point (recorded with its
+    and the two-way C_p and C_f along the section (profiles/, ``*_surface.csv/png``) and
+    summary.png. An angle stops at its first failed point (recorded with its
     error): the larger inflations would start from that unconverged state.
     """
     case, mesh_opts, coupling = parts["couple"], parts["mesh"], parts["coupling"]
@@ -279,6 +280,10 @@ def run_couple(parts: dict, out, comm=MPI.COMM_WORLD) -> list[dict]:
         for volume in sorted(case.inflation_mL):
             try:
                 records.append(problem.run_point(alpha, volume))
+                write_surface(out / "profiles" / f"a{alpha:+05.1f}_v{volume:05.1f}_surface",
+                              problem.flow.surface_distribution(),
+                              f"soft wing, U = {case.speed_m_s:g} m/s, alpha {alpha:g} deg, "
+                              f"{volume:g} mL, two-way", comm)
             except ConvergenceError as exc:
                 log.error("alpha %g deg, %g mL stopped: %s", alpha, volume, exc)
                 records.append({"alpha_deg": float(alpha), "inflation_mL": float(volume),

@@ -1044,6 +1044,59 @@ class IncompressibleFlow:
             out[name] = b / a if a > 0 else float("nan")
         return out
 
+    def wall_distribution(self, tags) -> dict:
+        r"""Pressure and wall shear stress at the midpoints of the wall facets ``tags``.
+
+        With the body's outward normal :math:`m = -n` the fluid's traction on the wall is
+        :math:`\sigma m = -p\,m + 2\nu\,\varepsilon(u)\,m` (kinematic), whose tangential part
+        is the wall shear stress
+
+        .. math::
+            \tau_w = 2\nu\,\varepsilon(u)\,m - \big((2\nu\,\varepsilon(u)\,m)\cdot m\big)\,m,
+
+        taken from the velocity gradient of the facet's cell (at the wall nu_t = 0). That
+        is the shear of a resolved wall; a wall function's shear is modelled, not resolved,
+        so ``spalding`` walls are refused.
+
+        Returns:
+            dict of arrays over the walls' facets (gathered on every rank, one row per
+            facet): ``x`` (n, gdim) midpoints [m], ``m`` (n, gdim) unit outward normals,
+            ``ds`` (n,) facet measures [m in 2D, m^2 in 3D], ``p`` (n,) kinematic pressure
+            [m^2/s^2], ``tau`` (n, gdim) kinematic wall shear stress [m^2/s^2].
+        """
+        tags = tuple(int(t) for t in np.atleast_1d(tags))
+        laws = {b.tag: b.law for b in self.boundaries if isinstance(b, Wall)}
+        for t in tags:
+            if laws.get(t) == "spalding":
+                raise ParameterError("wall_distribution tags", t, "walls that are not "
+                                     "wall-function (spalding) walls")
+        key = ("distribution", tags)
+        tdim = self.mesh.topology.dim
+        if key not in self._force_cache:
+            self.mesh.topology.create_connectivity(tdim - 1, tdim)
+            self.mesh.topology.create_connectivity(tdim, tdim - 1)
+            facets = self._facets(tags)
+            entities = np.asarray(fem.compute_integration_domains(
+                fem.IntegralType.exterior_facet, self.mesh.topology, facets)).reshape(-1, 2)
+            u, p = ufl.split(self.w)
+            m = -ufl.FacetNormal(self.mesh)
+            traction = 2.0 * self.nu * ufl.sym(ufl.grad(u)) * m
+            tau = traction - ufl.dot(traction, m) * m
+            x = ufl.SpatialCoordinate(self.mesh)
+            values = ufl.as_vector([*x, *m, p, *tau])
+            facet = basix.cell.subentity_types(self.mesh.basix_cell())[tdim - 1][0]
+            X = basix.geometry(facet).mean(axis=0, keepdims=True)  # reference facet midpoint
+            expr = fem.Expression(values, X)
+            length = fem.Expression(ufl.FacetArea(self.mesh), X)
+            self._force_cache[key] = (entities, expr, length)
+        entities, expr, length = self._force_cache[key]
+        g = self.gdim
+        v = expr.eval(self.mesh, entities).reshape(len(entities), -1)
+        a = length.eval(self.mesh, entities).reshape(-1, 1)
+        rows = np.vstack(self.mesh.comm.allgather(np.hstack([v, a])))
+        return {"x": rows[:, :g], "m": rows[:, g:2 * g], "p": rows[:, 2 * g],
+                "tau": rows[:, 2 * g + 1:3 * g + 1], "ds": rows[:, 3 * g + 1]}
+
     def wall_nodes(self, tags) -> tuple[np.ndarray, np.ndarray]:
         """Owned velocity nodes on the boundary ``tags`` (a tag or a tuple of tags).
 

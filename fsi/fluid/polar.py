@@ -303,6 +303,44 @@ class SectionFlow:
         f = self.flow.reversed_flow(self.walls, (math.cos(a), math.sin(a)), (0.0, 1.0))
         return {"reversed_upper": f["upper"], "reversed_lower": f["lower"]}
 
+    def surface_distribution(self) -> dict:
+        r"""Pressure and skin friction along the profile's upper and lower surfaces.
+
+        At the midpoint of every wall facet
+        (:meth:`~fsi.fluid.ns.IncompressibleFlow.wall_distribution`)
+
+        .. math::
+            C_p = \frac{p - p_\infty}{U^2/2}, \qquad
+            C_f = \frac{\tau_w\cdot t}{U^2/2},
+
+        with the kinematic pressure p (p_inf = 0: the farfield outlet's level), the wall shear
+        stress tau_w and t the unit tangent along the freestream's tangential part: C_f < 0
+        where the near-wall flow runs against the freestream (separated). The side is that of
+        the outward normal (upper: m_y > 0), x/c runs from the leading edge along the chord
+        (the current, moved shape of a soft wing).
+
+        Returns:
+            {"upper": {...}, "lower": {...}}, each with arrays ``x_over_c``, ``Cp``, ``Cf``
+            sorted by x, and ``separated`` (the length fraction of the side with C_f < 0).
+        """
+        d = self.flow.wall_distribution(self.walls)
+        a = math.radians(self.alpha)
+        e = np.array([math.cos(a), math.sin(a)])
+        m = d["m"]
+        t = e - (m @ e)[:, None] * m
+        t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
+        q = 0.5 * self.case.speed**2
+        cp, cf = d["p"] / q, np.einsum("ij,ij->i", d["tau"], t) / q
+        le, c = self.profile.upper[0], self.case.chord_m
+        out = {}
+        for side, on in (("upper", m[:, 1] > 0), ("lower", m[:, 1] <= 0)):
+            order = np.argsort(d["x"][on, 0])
+            ds = d["ds"][on][order]
+            out[side] = {"x_over_c": (d["x"][on, 0][order] - le[0]) / c,
+                         "Cp": cp[on][order], "Cf": cf[on][order],
+                         "separated": float(ds[cf[on][order] < 0].sum() / ds.sum())}
+        return out
+
     def write_fields(self, out) -> None:
         """The current flow as VTX (ParaView): velocity.bp, and turbulence.bp for SST."""
         from pathlib import Path
@@ -342,9 +380,51 @@ class SectionFlow:
         return row
 
 
+def write_surface(stem, dist: dict, title: str, comm=MPI.COMM_WORLD) -> None:
+    """Write a :meth:`SectionFlow.surface_distribution` as ``stem.csv`` and ``stem.png``.
+
+    The CSV has the columns side, x_over_c, Cp, Cf; the PNG shows -C_p (suction up) and C_f
+    against x/c, both surfaces.
+    """
+    from pathlib import Path
+
+    csv_path, png_path = Path(f"{stem}.csv"), Path(f"{stem}.png")  # stems hold dots
+    rows = [[side, float(x), float(cp), float(cf)] for side in ("upper", "lower")
+            for x, cp, cf in zip(dist[side]["x_over_c"], dist[side]["Cp"], dist[side]["Cf"],
+                                 strict=True)]
+    write_csv(csv_path, ["side", "x_over_c", "Cp", "Cf"], rows, comm)
+    if comm.rank != 0:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.5, 5.5), sharex=True)
+    for side, colour in (("upper", "C3"), ("lower", "C0")):
+        d = dist[side]
+        top.plot(d["x_over_c"], -d["Cp"], color=colour, label=f"{side} surface")
+        bottom.plot(d["x_over_c"], d["Cf"], color=colour,
+                    label=f"{side}: C_f < 0 on {100 * d['separated']:.1f} %")
+    bottom.axhline(0.0, color="k", lw=0.6)
+    top.set_ylabel("-Cp")
+    bottom.set_ylabel("Cf")
+    bottom.set_xlabel("x / c")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    top.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=130)
+    plt.close(fig)
+
+
 def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
               comm=MPI.COMM_WORLD) -> list[dict]:
     """Run the polar, write ``polar.csv``, ``polar.json`` and ``polar.png`` into ``out``.
+
+    Each converged angle's C_p and C_f along the profile go to ``surface/alpha_+04.00.csv``
+    and ``.png`` (:func:`write_surface`).
 
     The fields of the last angle solved (the largest |alpha|) go to ``velocity.bp`` (and
     ``turbulence.bp``: k, ln omega, nu_t for SST).
@@ -357,7 +437,13 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
     log.info("polar %s, Re %.4g, %s: %d cells, %d dofs, first cell %.3g m", case.profile,
              case.Re, case.model, section.mesh.topology.index_map(2).size_global,
              section.flow.num_dofs(), section.first_cell_m)
-    rows = [section.solve(a) for a in sorted(case.aoa_deg, key=abs)]
+    rows = []
+    for a in sorted(case.aoa_deg, key=abs):
+        rows.append(section.solve(a))
+        if rows[-1]["converged"]:
+            write_surface(out / "surface" / f"alpha_{a:+06.2f}", section.surface_distribution(),
+                          f"{case.profile}, Re = {case.Re:.3g}, {case.model}, alpha {a:g} deg",
+                          comm)
     rows.sort(key=lambda r: r["alpha_deg"])
     section.write_fields(out)
     write_csv(out / "polar.csv", COLUMNS, [[r[k] for k in COLUMNS] for r in rows], comm)
