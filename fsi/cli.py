@@ -162,9 +162,11 @@ def _cylinder(args) -> int:
     from fsi.results import write_json
 
     res = cylinder_separation(40.0, FreeCylinderMesh(h_wall=CYLINDER_WALL_CELLS[args.mesh]))
-    log.info("cylinder, Re 40 (%d dofs): separation %.1f / %.1f deg (upper / lower; Dennis & "
-             "Chang %.1f), wake %.3f D (%.3f), cD %.4f (%.3f)", res["num_dofs"],
-             res["theta_s_upper_deg"], res["theta_s_lower_deg"], res["theta_s_deg_ref"],
+    log.info("cylinder, Re 40 (%d dofs): separation %.1f / %.1f deg (upper / lower; from the "
+             "wall shear's sign change %.2f / %.2f; Dennis & Chang %.1f), wake %.3f D (%.3f), "
+             "cD %.4f (%.3f)", res["num_dofs"], res["theta_s_upper_deg"],
+             res["theta_s_lower_deg"], res["theta_s_wall_shear_upper_deg"],
+             res["theta_s_wall_shear_lower_deg"], res["theta_s_deg_ref"],
              res["wake_length_D"], res["wake_length_D_ref"], res["cD"], res["cD_ref"])
     res["mesh"] = args.mesh
     write_json(Path(args.out) / "result.json", res)

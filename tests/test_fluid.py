@@ -63,6 +63,9 @@ def test_cylinder_at_re_40_separates_where_dennis_and_chang_found(wall_law):
     assert r["converged"]
     for side in ("upper", "lower"):
         assert abs(r[f"theta_s_{side}_deg"] - r["theta_s_deg_ref"]) < 2.0, r
+        # the wall shear's sign change, between facets: measured 53.75 / 53.73 deg (strong),
+        # 53.11 / 53.13 (Nitsche)
+        assert abs(r[f"theta_s_wall_shear_{side}_deg"] - r["theta_s_deg_ref"]) < 1.0, r
     assert abs(r["wake_length_D"] / r["wake_length_D_ref"] - 1) < 0.05, r
     assert abs(r["cD"] / r["cD_ref"] - 1) < 0.03, r
 
@@ -73,6 +76,7 @@ def test_the_attached_flow_below_re_6_has_no_reversed_flow():
     r = cylinder_separation(5.0, FreeCylinderMesh(h_wall=0.04), comm=MPI.COMM_SELF)
     assert r["converged"]
     assert r["theta_s_upper_deg"] == r["theta_s_lower_deg"] == 0.0
+    assert r["theta_s_wall_shear_upper_deg"] == r["theta_s_wall_shear_lower_deg"] == 0.0
     assert r["wake_length_D"] == 0.0
     with pytest.raises(ParameterError, match="reynolds"):
         cylinder_separation(50.0)

@@ -47,10 +47,12 @@ def test_laminar_flow_serial_and_parallel_agree():
 @pytest.mark.mpi
 def test_separation_on_the_cylinder_is_the_same_on_1_and_2_ranks():
     """Re 40, coarse free-cylinder mesh: the backflow fractions (facets counted once, by their
-    owner) and c_D agree to 1e-6."""
+    owner), the wall-shear separation angles (facets gathered from both ranks) and c_D agree
+    to 1e-6."""
     from fsi.fluid.benchmarks import FreeCylinderMesh, cylinder_separation
 
-    keys = ("theta_s_upper_deg", "theta_s_lower_deg", "wake_length_D", "cD")
+    keys = ("theta_s_upper_deg", "theta_s_lower_deg", "wake_length_D", "cD",
+            "theta_s_wall_shear_upper_deg", "theta_s_wall_shear_lower_deg")
     results = {name: np.array([r[k] for k in keys]) for name, r in (
         (name, cylinder_separation(40.0, FreeCylinderMesh(h_wall=0.04), comm=comm))
         for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)))}

@@ -237,6 +237,10 @@ def cylinder_separation(reynolds: float = 40.0, mesh_opts: FreeCylinderMesh | No
     reversed-flow fractions of the cylinder's upper and lower halves
     (:meth:`~fsi.fluid.ns.IncompressibleFlow.reversed_flow`): a half of area
     :math:`\pi D / 2` with a fraction f under backflow gives :math:`\theta_s = 180^\circ f`.
+    A second, finer estimate is where the wall shear stress changes sign
+    (:meth:`~fsi.fluid.ns.IncompressibleFlow.wall_distribution`): the zero of the
+    tangential shear along the freestream, interpolated linearly between the facet
+    midpoints (``theta_s_wall_shear_upper_deg`` / ``_lower_deg``; 0 where it has none).
     The wake length L (rear of the cylinder to where the centreline velocity turns positive,
     in D) and the drag coefficient :math:`c_D = 2F_x / (\rho U^2 D)` check the flow itself.
     At Re = 40 the values of Dennis & Chang (1970) are ``*_ref``. ``wall_law``: how the
@@ -270,12 +274,40 @@ def cylinder_separation(reynolds: float = 40.0, mesh_opts: FreeCylinderMesh | No
            "blockage": 0.5 / opts.half_width, "h_wall_D": opts.h_wall, "wall_law": wall_law,
            "wall_time_s": time.perf_counter() - t0}
     res["theta_s_deg"] = 0.5 * (res["theta_s_upper_deg"] + res["theta_s_lower_deg"])
+    res |= _shear_separation(flow.wall_distribution(CYLINDER))
     ref = benchmarks()["dennis_chang_1970"]
     if reynolds == ref["Re"]:
         for key in ("theta_s_deg", "wake_length_D", "cD"):
             res[f"{key}_ref"] = ref[key]
     flow.destroy()
     return res
+
+
+def _shear_separation(wall: dict) -> dict:
+    """Separation angles from the rear [deg] where the cylinder's wall shear changes sign.
+
+    On each half the wall shear along +x, tau_x (backwards in the recirculation, so negative
+    from the rear stagnation point up to the separation), is followed from the rear
+    forwards; its last change from negative to positive, interpolated linearly between facet
+    midpoints, is the separation point.
+    """
+    x, m, tau = wall["x"], wall["m"], wall["tau"]
+    e = np.array([1.0, 0.0])
+    t = e - (m @ e)[:, None] * m
+    shear = np.einsum("ij,ij->i", tau, t / np.linalg.norm(t, axis=1)[:, None])
+    out = {}
+    for side, on in (("upper", x[:, 1] > 0), ("lower", x[:, 1] <= 0)):
+        theta = np.degrees(np.arctan2(np.abs(x[on, 1]), x[on, 0]))  # 0 at the rear
+        order = np.argsort(theta)
+        theta, c = theta[order], shear[on][order]
+        turns = np.flatnonzero((c[:-1] < 0) & (c[1:] >= 0))
+        if len(turns) == 0:
+            out[f"theta_s_wall_shear_{side}_deg"] = 0.0
+            continue
+        i = turns[-1]
+        out[f"theta_s_wall_shear_{side}_deg"] = float(
+            theta[i] - c[i] * (theta[i + 1] - theta[i]) / (c[i + 1] - c[i]))
+    return out
 
 
 def _parabolic(Umax: float, H: float = 0.41):

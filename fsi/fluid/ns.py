@@ -1061,8 +1061,9 @@ class IncompressibleFlow:
         Returns:
             dict of arrays over the walls' facets (gathered on every rank, one row per
             facet): ``x`` (n, gdim) midpoints [m], ``m`` (n, gdim) unit outward normals,
-            ``ds`` (n,) facet measures [m in 2D, m^2 in 3D], ``p`` (n,) kinematic pressure
-            [m^2/s^2], ``tau`` (n, gdim) kinematic wall shear stress [m^2/s^2].
+            ``ds`` (n,) facet measures (midpoint rule) [m in 2D, m^2 in 3D], ``p`` (n,)
+            kinematic pressure [m^2/s^2], ``tau`` (n, gdim) kinematic wall shear stress
+            [m^2/s^2].
         """
         tags = tuple(int(t) for t in np.atleast_1d(tags))
         laws = {b.tag: b.law for b in self.boundaries if isinstance(b, Wall)}
@@ -1083,17 +1084,19 @@ class IncompressibleFlow:
             traction = 2.0 * self.nu * ufl.sym(ufl.grad(u)) * m
             tau = traction - ufl.dot(traction, m) * m
             x = ufl.SpatialCoordinate(self.mesh)
-            values = ufl.as_vector([*x, *m, p, *tau])
             facet = basix.cell.subentity_types(self.mesh.basix_cell())[tdim - 1][0]
             X = basix.geometry(facet).mean(axis=0, keepdims=True)  # reference facet midpoint
-            expr = fem.Expression(values, X)
-            length = fem.Expression(ufl.FacetArea(self.mesh), X)
-            self._force_cache[key] = (entities, expr, length)
-        entities, expr, length = self._force_cache[key]
+            # the facet's measure by the midpoint rule (exact on straight facets; FFCx has no
+            # FacetArea for curved ones): |det J_facet| times the reference facet's measure
+            measure = basix.cell.volume(facet) * abs(
+                ufl.geometry.FacetJacobianDeterminant(self.mesh))
+            values = ufl.as_vector([*x, *m, p, *tau, measure])
+            self._force_cache[key] = (entities, fem.Expression(values, X))
+        entities, expr = self._force_cache[key]
         g = self.gdim
-        v = expr.eval(self.mesh, entities).reshape(len(entities), -1)
-        a = length.eval(self.mesh, entities).reshape(-1, 1)
-        rows = np.vstack(self.mesh.comm.allgather(np.hstack([v, a])))
+        # a rank may own no facet of the walls: its block is (0, 3 gdim + 2)
+        v = expr.eval(self.mesh, entities).reshape(len(entities), 3 * g + 2)
+        rows = np.vstack(self.mesh.comm.allgather(v))
         return {"x": rows[:, :g], "m": rows[:, g:2 * g], "p": rows[:, 2 * g],
                 "tau": rows[:, 2 * g + 1:3 * g + 1], "ds": rows[:, 3 * g + 1]}
 
