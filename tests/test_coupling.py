@@ -397,7 +397,8 @@ def test_soft_wing_two_way_coupling(tmp_path):
     assert 0.0 < flat["two_way"]["te_dy_m"] < 1e-4  # lifted, by microns
     assert inflated["one_way"]["te_dy_m"] < -1e-3  # 18.8 kPa: millimetres down
     assert 0.0 < inflated["two_way"]["te_dy_m"] - inflated["one_way"]["te_dy_m"] < 1e-3
-    # the deflected tail adds to the suction side's laminar separation at Re 920
+    # the inflated section (bumped skin, deflected tail) adds to the suction side's laminar
+    # separation at Re 920
     # (measured: 30 % -> 39 % of the upper surface under reversed flow; the lower surface
     # only the strip ahead of the stagnation point, 1 %)
     assert inflated["two_way"]["reversed_upper"] > flat["two_way"]["reversed_upper"] + 0.05

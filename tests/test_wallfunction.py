@@ -38,6 +38,14 @@ def test_wall_law_name_is_checked():
 
 
 def _poiseuille(n: int, degree: int, law: str):
+    """The L2 velocity error of :func:`_poiseuille_flow`."""
+    flow, exact = _poiseuille_flow(n, degree, law)
+    u, ue = flow.velocity(), fem.Function(flow.V)
+    ue.interpolate(exact)
+    return math.sqrt(fem.assemble_scalar(fem.form(ufl.inner(u - ue, u - ue) * ufl.dx)))
+
+
+def _poiseuille_flow(n: int, degree: int, law: str):
     """Channel [0, 2] x [0, 1], nu 0.1: parabolic inlet, exact traction at the outlet."""
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [2, 1]], [2 * n, n],
                                          diagonal=dolfinx.mesh.DiagonalType.crossed)
@@ -58,9 +66,25 @@ def _poiseuille(n: int, degree: int, law: str):
                                                Wall(3, law)],
                               FlowSettings(degree=degree, cfl_initial=10, cfl_growth=2))
     assert flow.solve_steady().converged
-    u, ue = flow.velocity(), fem.Function(flow.V)
-    ue.interpolate(exact)
-    return math.sqrt(fem.assemble_scalar(fem.form(ufl.inner(u - ue, u - ue) * ufl.dx)))
+    return flow, exact
+
+
+@pytest.mark.parametrize("law", ["strong", "nitsche"])
+def test_wall_distribution_gives_the_poiseuille_wall_shear(law):
+    """u = 4 y (1 - y), nu 0.1: on both walls tau_w = nu |du/dy| = 0.4 along +x (the flow
+    drags the walls downstream) and p = 0.8 (2 - x); Taylor-Hood holds both exactly. A wall
+    function's shear is modelled: ``spalding`` walls are refused."""
+    flow, _ = _poiseuille_flow(4, 2, law)
+    d = flow.wall_distribution(3)
+    assert len(d["p"]) == 16 and np.allclose(d["ds"], 0.25)  # 2 x 8 facets of length 1/4
+    assert np.allclose(np.abs(d["m"][:, 1]), 1.0)
+    assert np.allclose(d["tau"][:, 0], 0.4, atol=1e-7) and np.allclose(d["tau"][:, 1], 0)
+    assert np.allclose(d["p"], 0.8 * (2 - d["x"][:, 0]), atol=1e-7)
+    flow.destroy()
+    spalding, _ = _poiseuille_flow(4, 2, "spalding")
+    with pytest.raises(ParameterError, match="wall_distribution"):
+        spalding.wall_distribution(3)
+    spalding.destroy()
 
 
 @pytest.mark.parametrize("law", ["nitsche", "spalding"])

@@ -424,7 +424,8 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
     """Run the polar, write ``polar.csv``, ``polar.json`` and ``polar.png`` into ``out``.
 
     Each converged angle's C_p and C_f along the profile go to ``surface/alpha_+04.00.csv``
-    and ``.png`` (:func:`write_surface`).
+    and ``.png`` (:func:`write_surface`), except with the wall function, whose wall shear is
+    modelled, not resolved.
 
     The fields of the last angle solved (the largest |alpha|) go to ``velocity.bp`` (and
     ``turbulence.bp``: k, ln omega, nu_t for SST).
@@ -440,7 +441,7 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
     rows = []
     for a in sorted(case.aoa_deg, key=abs):
         rows.append(section.solve(a))
-        if rows[-1]["converged"]:
+        if rows[-1]["converged"] and case.wall_law != "spalding":  # modelled shear: none
             write_surface(out / "surface" / f"alpha_{a:+06.2f}", section.surface_distribution(),
                           f"{case.profile}, Re = {case.Re:.3g}, {case.model}, alpha {a:g} deg",
                           comm)
