@@ -274,7 +274,7 @@ def cylinder_separation(reynolds: float = 40.0, mesh_opts: FreeCylinderMesh | No
            "blockage": 0.5 / opts.half_width, "h_wall_D": opts.h_wall, "wall_law": wall_law,
            "wall_time_s": time.perf_counter() - t0}
     res["theta_s_deg"] = 0.5 * (res["theta_s_upper_deg"] + res["theta_s_lower_deg"])
-    res |= _shear_separation(flow.wall_distribution(CYLINDER))
+    res |= _shear_separation(flow.wall_distribution(CYLINDER, (1.0, 0.0)))
     ref = benchmarks()["dennis_chang_1970"]
     if reynolds == ref["Re"]:
         for key in ("theta_s_deg", "wake_length_D", "cD"):
@@ -286,15 +286,12 @@ def cylinder_separation(reynolds: float = 40.0, mesh_opts: FreeCylinderMesh | No
 def _shear_separation(wall: dict) -> dict:
     """Separation angles from the rear [deg] where the cylinder's wall shear changes sign.
 
-    On each half the wall shear along +x, tau_x (backwards in the recirculation, so negative
+    On each half the signed wall shear along +x (backwards in the recirculation, so negative
     from the rear stagnation point up to the separation), is followed from the rear
     forwards; its last change from negative to positive, interpolated linearly between facet
     midpoints, is the separation point.
     """
-    x, m, tau = wall["x"], wall["m"], wall["tau"]
-    e = np.array([1.0, 0.0])
-    t = e - (m @ e)[:, None] * m
-    shear = np.einsum("ij,ij->i", tau, t / np.linalg.norm(t, axis=1)[:, None])
+    x, shear = wall["x"], wall["shear"]
     out = {}
     for side, on in (("upper", x[:, 1] > 0), ("lower", x[:, 1] <= 0)):
         theta = np.degrees(np.arctan2(np.abs(x[on, 1]), x[on, 0]))  # 0 at the rear

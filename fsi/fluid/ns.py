@@ -1044,7 +1044,7 @@ class IncompressibleFlow:
             out[name] = b / a if a > 0 else float("nan")
         return out
 
-    def wall_distribution(self, tags) -> dict:
+    def wall_distribution(self, tags, direction=None) -> dict:
         r"""Pressure and wall shear stress at the midpoints of the wall facets ``tags``.
 
         With the body's outward normal :math:`m = -n` the fluid's traction on the wall is
@@ -1056,14 +1056,16 @@ class IncompressibleFlow:
 
         taken from the velocity gradient of the facet's cell (at the wall nu_t = 0). That
         is the shear of a resolved wall; a wall function's shear is modelled, not resolved,
-        so ``spalding`` walls are refused.
+        so ``spalding`` walls are refused. Given a ``direction`` e (the freestream's), the
+        signed shear :math:`\tau_w\cdot t` along the unit tangent t of e's tangential part
+        :math:`e - (e\cdot m)m` is negative where the near-wall flow runs against e.
 
         Returns:
             dict of arrays over the walls' facets (gathered on every rank, one row per
             facet): ``x`` (n, gdim) midpoints [m], ``m`` (n, gdim) unit outward normals,
             ``ds`` (n,) facet measures (midpoint rule) [m in 2D, m^2 in 3D], ``p`` (n,)
             kinematic pressure [m^2/s^2], ``tau`` (n, gdim) kinematic wall shear stress
-            [m^2/s^2].
+            [m^2/s^2]; with ``direction`` also ``shear`` (n,) [m^2/s^2].
         """
         tags = tuple(int(t) for t in np.atleast_1d(tags))
         laws = {b.tag: b.law for b in self.boundaries if isinstance(b, Wall)}
@@ -1097,8 +1099,14 @@ class IncompressibleFlow:
         # a rank may own no facet of the walls: its block is (0, 3 gdim + 2)
         v = expr.eval(self.mesh, entities).reshape(len(entities), 3 * g + 2)
         rows = np.vstack(self.mesh.comm.allgather(v))
-        return {"x": rows[:, :g], "m": rows[:, g:2 * g], "p": rows[:, 2 * g],
-                "tau": rows[:, 2 * g + 1:3 * g + 1], "ds": rows[:, 3 * g + 1]}
+        out = {"x": rows[:, :g], "m": rows[:, g:2 * g], "p": rows[:, 2 * g],
+               "tau": rows[:, 2 * g + 1:3 * g + 1], "ds": rows[:, 3 * g + 1]}
+        if direction is not None:
+            e, m = np.asarray(direction, dtype=float)[:g], out["m"]
+            t = e - (m @ e)[:, None] * m
+            t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
+            out["shear"] = np.einsum("ij,ij->i", out["tau"], t)
+        return out
 
     def wall_nodes(self, tags) -> tuple[np.ndarray, np.ndarray]:
         """Owned velocity nodes on the boundary ``tags`` (a tag or a tuple of tags).

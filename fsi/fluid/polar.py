@@ -323,14 +323,11 @@ class SectionFlow:
             {"upper": {...}, "lower": {...}}, each with arrays ``x_over_c``, ``Cp``, ``Cf``
             sorted by x, and ``separated`` (the length fraction of the side with C_f < 0).
         """
-        d = self.flow.wall_distribution(self.walls)
         a = math.radians(self.alpha)
-        e = np.array([math.cos(a), math.sin(a)])
+        d = self.flow.wall_distribution(self.walls, (math.cos(a), math.sin(a)))
         m = d["m"]
-        t = e - (m @ e)[:, None] * m
-        t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
         q = 0.5 * self.case.speed**2
-        cp, cf = d["p"] / q, np.einsum("ij,ij->i", d["tau"], t) / q
+        cp, cf = d["p"] / q, d["shear"] / q
         le, c = self.profile.upper[0], self.case.chord_m
         out = {}
         for side, on in (("upper", m[:, 1] > 0), ("lower", m[:, 1] <= 0)):
