@@ -98,7 +98,7 @@ def naca0016(out: Path) -> dict:
 
 
 def glider(out: Path, presets: list[str]) -> None:
-    from fsi.glider.flow import OUT_OF_CORE_PRESETS, GliderCase
+    from fsi.glider.flow import ILU_PRESETS, GliderCase
     from fsi.glider.polar import run_glider_polar
 
     res = {"machine": _machine()}
@@ -106,7 +106,7 @@ def glider(out: Path, presets: list[str]) -> None:
         angles = [-8.0, -6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0, 8.0] if preset == "coarse" \
             else [6.0]
         case = GliderCase(preset=preset, aoa_deg=angles,
-                          out_of_core=preset in OUT_OF_CORE_PRESETS)
+                          linear_solver="ilu" if preset in ILU_PRESETS else "lu")
         t0 = time.perf_counter()
         rows = run_glider_polar(case, out / f"glider_{preset}", force=True, fields=False)
         res[preset] = {
@@ -114,7 +114,7 @@ def glider(out: Path, presets: list[str]) -> None:
             "num_dofs": rows[0]["num_dofs"], "num_cells": rows[0]["num_cells"],
             "peak_memory_MB": max(r["peak_memory_MB"] for r in rows),
             "time_per_angle_s": [r["wall_time_s"] for r in rows],
-            "converged": [r["converged"] for r in rows], "out_of_core": case.out_of_core,
+            "converged": [r["converged"] for r in rows], "linear_solver": case.linear_solver,
             "target_s": 1800.0 if preset == "coarse" else None}
         if MPI.COMM_WORLD.rank == 0:
             r = res[preset]
@@ -155,7 +155,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--fluid", nargs="*", choices=["naca0012", "naca0016"],
                     help="run these flow benchmarks instead (none given: both)")
-    ap.add_argument("--glider", nargs="*", choices=["coarse", "default", "fine"],
+    ap.add_argument("--glider", nargs="*", choices=["coarse", "default", "fine", "xfine"],
                     help="run the glider benchmark on these presets instead (none: coarse)")
     args = ap.parse_args()
     setup_logging(-1)

@@ -44,7 +44,6 @@ from mpi4py import MPI
 from fsi.cli import _join_negative_values
 from fsi.errors import ParameterError
 from fsi.fluid.polar import parse_aoa
-from fsi.glider.flow import GliderCase
 from fsi.glider.polar import fit_summary
 from fsi.glider.softwing import (
     ROLL_KEYS,
@@ -82,6 +81,9 @@ def main(argv=None) -> int:
     ap.add_argument("--cfl-max", type=float, default=100.0, help="pseudo-time CFL cap")
     ap.add_argument("--out-of-core", action="store_true", help="the flow's LU factors on "
                     "disk (MUMPS): same numbers, under half the memory (default/fine presets)")
+    ap.add_argument("--linear-solver", default="lu", choices=("lu", "ilu"),
+                    help="lu (MUMPS) or ilu (GMRES, ILU(0) per rank: the same flows to the "
+                    "steady tolerance in a fraction of the memory; default/fine presets)")
     ap.add_argument("--retry", action="store_true", help="recompute the points done before "
                     "that did not converge (a rerun keeps them)")
     ap.add_argument("--summary-only", action="store_true", help="compute nothing: write the "
@@ -92,7 +94,7 @@ def main(argv=None) -> int:
     comm = MPI.COMM_WORLD
     out = Path(args.out)
     run = SoftGliderRun(preset=args.preset, model=args.model, cfl_max=args.cfl_max,
-                        out_of_core=args.out_of_core)
+                        out_of_core=args.out_of_core, linear_solver=args.linear_solver)
     try:
         speeds = _floats(args.speed, "--speed")
         volumes = _floats(args.inflation, "--inflation")
@@ -105,7 +107,7 @@ def main(argv=None) -> int:
         for v in rolls:
             check_inflation(v, "--roll")
         for s in speeds:
-            GliderCase(speed_m_s=s, preset=args.preset, model=args.model, cfl_max=args.cfl_max)
+            run.case(s)
         rows = [r for s in speeds for v in volumes for r in soft_polar(
             run, s, v, aoa, out / f"U{s:g}" / f"{v:g}mL", out / "sections", comm,
             retry=args.retry, compute=not args.summary_only)]

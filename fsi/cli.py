@@ -301,7 +301,7 @@ def _glider(args) -> int:
     overrides = {"preset": args.preset, "speed_m_s": args.speed, "model": args.model,
                  "scale": args.scale, "max_iterations": args.max_it, "cfl_max": args.cfl_max,
                  "half": None if args.full is None else not args.full,
-                 "out_of_core": args.out_of_core,
+                 "out_of_core": args.out_of_core, "linear_solver": args.linear_solver,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(case, overrides)
     _override(glider, {"span_m": args.span, "chord_m": args.chord,
@@ -310,7 +310,7 @@ def _glider(args) -> int:
     case.__post_init__()
     glider.__post_init__()
     rows = run_glider_polar(case, args.out, glider, parts["domain"], force=args.force,
-                            retry=args.retry)
+                            retry=args.retry, start_dir=args.start_from)
     return 0 if all(r["converged"] for r in rows) else 3
 
 
@@ -406,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "alpha); resumes an interrupted sweep")
     p.add_argument("action", choices=["polar"])
     p.add_argument("--preset", help="mesh: tiny (tests) | coarse (default, 2 cores) | default "
-                   "| fine")
+                   "| fine | xfine (2 cores with --linear-solver ilu)")
     p.add_argument("--speed", type=float, help="freestream speed [m/s] (default 0.50)")
     p.add_argument("--scale", type=float, help="length factor of the 0.213 m laboratory "
                    "glider; 0 (default) keeps its Re: 0.50 / speed (0.26 m/s: 1.923)")
@@ -428,6 +428,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out-of-core", action=argparse.BooleanOptionalAction, default=None,
                    help="keep the flow's LU factors on disk (MUMPS, $MUMPS_OOC_TMPDIR or "
                    "/tmp): same numbers, under half the memory; for the fine preset")
+    p.add_argument("--linear-solver", choices=("lu", "ilu"),
+                   help="flow and turbulence solves: lu (MUMPS, default) or ilu (GMRES with "
+                   "ILU(0) per rank: the same flow to the steady tolerance in a fraction of "
+                   "the memory and time on the finer presets)")
+    p.add_argument("--start-from", metavar="DIR",
+                   help="start each angle that the polar in DIR has converged from that flow "
+                   "(e.g. the same glider on a coarser preset: mesh sequencing)")
     p.add_argument("--force", action="store_true", help="recompute angles already done")
     p.add_argument("--retry", action="store_true",
                    help="recompute the angles done before that did not converge (a resume "

@@ -62,7 +62,8 @@ def test_domain_smaller_than_the_papers_is_refused(key):
 
 def test_glider_cli_bad_input_exit_2(tmp_path):
     for args in (["--span", "-1"], ["--aoa", "-30,0"], ["--preset", "huge"],
-                 ["--speed", "0"], ["--cfl-max", "1"]):
+                 ["--speed", "0"], ["--cfl-max", "1"], ["--linear-solver", "ilu", "--out-of-core"],
+                 ["--preset", "tiny", "--aoa", "0", "--start-from", str(tmp_path / "none")]):
         r = subprocess.run([sys.executable, "-m", "fsi.cli", "glider", "polar", *args,
                             "--out", str(tmp_path)], capture_output=True, text=True)
         assert r.returncode == 2, (args, r.stderr)
@@ -189,6 +190,30 @@ def test_out_of_core_factors_give_the_same_flow_and_keep_the_cache(tmp_path):
     assert row["iterations"] == rows[0]["iterations"]
     for key in ("CL", "CD", "CM_pitch"):
         assert row[key] == pytest.approx(rows[0][key], rel=1e-9), key
+
+
+def test_ilu_solver_converges_to_the_lu_flow_and_keeps_the_cache(tmp_path):
+    """GMRES with ILU(0) per rank (flow and SST) converges to the steady state of the LU
+    solver (an inexact Newton step only changes the path): the coefficients agree to 1e-4 of
+    C_L at 4 deg, the solver option is not part of the resume hash, and it refuses the LU's
+    out-of-core option."""
+    lu = _tiny_case(model="sst", aoa_deg=[4.0])
+    rows = run_glider_polar(lu, tmp_path, comm=MPI.COMM_SELF, fields=False)
+    point = next((tmp_path / "points").glob("*.json"))
+    stamp = point.stat().st_mtime_ns
+    ilu = _tiny_case(model="sst", aoa_deg=[4.0], linear_solver="ilu")
+    run_glider_polar(ilu, tmp_path, comm=MPI.COMM_SELF, fields=False)
+    assert point.stat().st_mtime_ns == stamp
+    flow = GliderFlow(GliderModel(GliderGeometry(), 4.0), ilu, MPI.COMM_SELF)
+    assert flow.flow.ksp.getType() == "gmres" and flow.flow.ksp.getPC().getType() == "asm"
+    row = flow.solve()
+    assert rows[0]["converged"] and row["converged"]
+    for key in ("CL", "CD", "CM_pitch"):
+        assert abs(row[key] - rows[0][key]) < 1e-4 * abs(rows[0]["CL"]), key
+    with pytest.raises(ParameterError, match="out_of_core"):
+        _tiny_case(linear_solver="ilu", out_of_core=True)
+    with pytest.raises(ParameterError, match="linear_solver"):
+        _tiny_case(linear_solver="cg")
 
 
 def test_reynolds_similarity_of_scaled_gliders():
@@ -413,6 +438,31 @@ def test_sst_warm_start_with_k_and_omega_skips_the_frozen_start(tmp_path):
     for key in ("CL", "CD", "CM_pitch"):
         assert abs(rows[True][key] - rows[False][key]) < 1e-4 * max(abs(rows[False][key]),
                                                                     0.01), key
+
+
+def test_a_polar_on_a_finer_mesh_starts_from_a_coarser_ones_flows(tmp_path):
+    """Mesh sequencing: a polar on a finer mesh started from a coarser polar's converged
+    flows (``start_dir``) computes the angles that polar has first, each from the flow of the
+    same angle, and ends at the flow it reaches from uniform flow (1e-4) in fewer steps."""
+    from dataclasses import replace
+
+    from fsi.glider.geometry import mesh_preset
+
+    finer = replace(mesh_preset("tiny"), wing_size=0.25, hull_size=0.08)
+    case = _tiny_case(aoa_deg=[4.0])
+    run_glider_polar(case, tmp_path / "tiny", comm=MPI.COMM_SELF, fields=False)
+    cold = run_glider_polar(_tiny_case(aoa_deg=[4.0]), tmp_path / "cold", mesh_opts=finer,
+                            comm=MPI.COMM_SELF, fields=False)[0]
+    seeded = run_glider_polar(case, tmp_path / "seeded", mesh_opts=finer, comm=MPI.COMM_SELF,
+                              fields=False, start_dir=tmp_path / "tiny")[0]
+    assert cold["converged"] and seeded["converged"]
+    assert seeded["num_cells"] == cold["num_cells"]
+    assert seeded["start_file"].endswith("alpha_+04.000.start.npz")
+    assert seeded["iterations"] < cold["iterations"]
+    for key in ("CL", "CD", "CM_pitch"):
+        assert abs(seeded[key] - cold[key]) < 1e-4 * max(abs(cold[key]), 0.01), key
+    with pytest.raises(ParameterError, match="start_from"):
+        run_glider_polar(case, tmp_path / "x", comm=MPI.COMM_SELF, start_dir=tmp_path / "no")
 
 
 @pytest.mark.parametrize("model", ["laminar", "sst"])

@@ -63,6 +63,9 @@ from fsi.errors import ConvergenceError, ParameterError, check_ranges
 log = logging.getLogger("fsi.fluid")
 
 
+LINEAR_SOLVERS = ("lu", "ilu")
+
+
 @dataclass
 class FlowSettings:
     """Numerical settings of the flow solver.
@@ -116,6 +119,14 @@ class FlowSettings:
             The solution is the same; on the default glider preset (192 076 DOFs, 2 ranks, 8
             pseudo steps) the summed peak memory was 2.3 GB against 5.1 GB in core, in 102 s
             against 106 s.
+        linear_solver: "lu" (MUMPS; the steps between two factorisations as
+            ``lagged_step`` says) or "ilu": every step by GMRES to ``krylov_rtol`` (an inexact
+            Newton step), preconditioned by additive Schwarz with one block per rank (overlap
+            1) and ILU(0) inside each block, rebuilt every ``jacobian_lag`` steps. No fill, so
+            the memory is that of the matrix; P1-P1 only (the PSPG term gives the pressure
+            rows a diagonal, which Taylor-Hood lacks). The steady state is the same to the
+            steady tolerance, not to round-off, and it depends on the number of ranks at that
+            level.
     """
 
     degree: int = 2
@@ -140,6 +151,7 @@ class FlowSettings:
     krylov_rtol: float = 1e-3
     krylov_max_it: int = 30
     lu_out_of_core: bool = False
+    linear_solver: str = "lu"
 
     def __post_init__(self):
         checks = {
@@ -162,11 +174,18 @@ class FlowSettings:
             "lagged_step": (self.lagged_step in ("chord", "krylov"), "chord|krylov"),
             "krylov_rtol": (0 < self.krylov_rtol < 1, "(0, 1)"),
             "krylov_max_it": (self.krylov_max_it >= 1, ">= 1"),
+            "linear_solver": (self.linear_solver in LINEAR_SOLVERS, "|".join(LINEAR_SOLVERS)),
         }
         check_ranges("flow", self, checks)
         if self.degree == 1 and not self.supg:
             raise ParameterError("flow.supg", self.supg, "True with degree 1",
                                  "equal-order P1-P1 needs the PSPG term")
+        if self.linear_solver == "ilu" and self.degree != 1:
+            raise ParameterError("flow.linear_solver", self.linear_solver, "lu with degree >= 2",
+                                 "ILU(0) needs the pressure diagonal of P1-P1 with PSPG")
+        if self.linear_solver == "ilu" and self.lu_out_of_core:
+            raise ParameterError("flow.lu_out_of_core", self.lu_out_of_core,
+                                 "False with linear_solver 'ilu'", "ILU keeps no LU factors")
 
     @property
     def pressure_degree(self) -> int:
@@ -660,11 +679,15 @@ class IncompressibleFlow:
         ksp.setOptionsPrefix(prefix)
         ksp.setOperators(self.A)
         pc = ksp.getPC()
-        pc.setType("lu")
-        pc.setFactorSolverType("mumps")
         s = self.settings
-        if s.jacobian_lag > 1 and s.lagged_step == "krylov":
+        if s.linear_solver == "ilu":
+            pc.setType("asm")  # PETSc's default blocks: one per rank, ILU(0) in each
+        else:
+            pc.setType("lu")
+            pc.setFactorSolverType("mumps")
+        if s.linear_solver == "ilu" or (s.jacobian_lag > 1 and s.lagged_step == "krylov"):
             ksp.setType("gmres")
+            ksp.setGMRESRestart(min(s.krylov_max_it, 100))
             ksp.setTolerances(rtol=s.krylov_rtol, atol=0.0, max_it=s.krylov_max_it)
         else:
             ksp.setType("preonly")
@@ -674,7 +697,7 @@ class IncompressibleFlow:
 
     def _configure_factor(self) -> None:
         """MUMPS options of the flow's LU that the settings choose (again after a reset)."""
-        if self.settings.lu_out_of_core:
+        if self.settings.lu_out_of_core and self.settings.linear_solver == "lu":
             pc = self.ksp.getPC()
             pc.setFactorSetUpSolverType()
             pc.getFactorMatrix().setMumpsIcntl(22, 1)

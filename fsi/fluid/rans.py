@@ -44,7 +44,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fsi.errors import ConvergenceError, ParameterError, check_ranges
-from fsi.fluid.ns import Farfield, Inlet, Wall, farfield_dirichlet_mask
+from fsi.fluid.ns import LINEAR_SOLVERS, Farfield, Inlet, Wall, farfield_dirichlet_mask
 from fsi.fluid.walldistance import wall_distance
 
 log = logging.getLogger("fsi.fluid")
@@ -54,6 +54,11 @@ BOUNDARY_LAYER_GRAD_DIV = 50.0
 (64 x 48 cells) the laminar default 5 let cf(x) alternate in sign between stations, 20 left
 +-3 % wiggles, 50 and 100 give smooth and equal (0.4 %) cf(x). Laminar flows keep 5: 50 cost
 accuracy on Schaefer-Turek 2D-1 (coarse mesh cL -59 %)."""
+
+ILU_RTOL = 1e-6
+"""Relative tolerance of the k and ln omega solves with ``linear_solver = "ilu"`` (each is the
+update of one pseudo step, so its error is a fraction of that step's change)."""
+ILU_MAX_IT = 200
 
 
 @dataclass
@@ -77,6 +82,8 @@ class RANSSettings:
         release_factor: after the frozen phase the eddy viscosity is bounded below by a floor
             that starts at the initial one and shrinks by this factor per iteration (an
             abrupt release diverged on a 240k-DOF NACA 0012 mesh at Re 6e6).
+        linear_solver: "lu" (MUMPS) or "ilu": GMRES to ``ILU_RTOL`` with additive Schwarz,
+            one block per rank, ILU(0) in each (the flow's ``FlowSettings.linear_solver``).
     """
 
     C_I: float = 4.0
@@ -89,6 +96,7 @@ class RANSSettings:
     initial_viscosity_ratio: float = 0.0
     frozen_iterations: int = 0
     release_factor: float = 0.85
+    linear_solver: str = "lu"
 
     def __post_init__(self):
         check_ranges("rans", self, {
@@ -101,6 +109,7 @@ class RANSSettings:
             "initial_viscosity_ratio": (self.initial_viscosity_ratio >= 0, ">= 0"),
             "frozen_iterations": (self.frozen_iterations >= 0, ">= 0"),
             "release_factor": (0 <= self.release_factor < 1, "[0, 1)"),
+            "linear_solver": (self.linear_solver in LINEAR_SOLVERS, "|".join(LINEAR_SOLVERS)),
         })
 
 
@@ -368,9 +377,14 @@ class RANSSolver:
         ksp = PETSc.KSP().create(self.mesh.comm)
         ksp.setOptionsPrefix(prefix)
         ksp.setOperators(A)
-        ksp.setType("preonly")
-        ksp.getPC().setType("lu")
-        ksp.getPC().setFactorSolverType("mumps")
+        if self.settings.linear_solver == "ilu":
+            ksp.setType("gmres")
+            ksp.setTolerances(rtol=ILU_RTOL, atol=0.0, max_it=ILU_MAX_IT)
+            ksp.getPC().setType("asm")
+        else:
+            ksp.setType("preonly")
+            ksp.getPC().setType("lu")
+            ksp.getPC().setFactorSolverType("mumps")
         ksp.setFromOptions()
         return ksp
 

@@ -35,8 +35,9 @@ import numpy as np
 from dolfinx import fem
 from mpi4py import MPI
 
-from fsi.errors import ConvergenceError, check_ranges
+from fsi.errors import ConvergenceError, ParameterError, check_ranges
 from fsi.fluid.ns import (
+    LINEAR_SOLVERS,
     MONITOR_WINDOW,
     WALL_LAWS,
     FlowSettings,
@@ -71,6 +72,9 @@ from fsi.glider.geometry import (
 log = logging.getLogger("fsi.glider")
 
 MODELS = ("laminar", "sst")
+ILU_MAX_IT = 200
+"""GMRES iterations of a flow step with ``linear_solver = "ilu"`` before its preconditioner is
+rebuilt (and the step fails if that does not help)."""
 COLUMNS = ["alpha_deg", "CL", "CD", "CM_pitch", "CM_roll", "eta", "converged", "iterations",
            "wall_time_s"]
 LAB_SPEED_M_S = 0.50
@@ -93,7 +97,7 @@ class GliderCase:
         wall_law: how no-slip is imposed on the glider: "strong" (Dirichlet), "nitsche"
             (weak, laminar penalty) or "spalding" (weak with Spalding's law of the wall: a
             wall function for cells far thicker than the boundary layer).
-        preset: mesh preset (tiny|coarse|default|fine).
+        preset: mesh preset (tiny|coarse|default|fine|xfine).
         half: half model with a symmetry plane (both wings alike).
         max_iterations: pseudo time steps per angle; an angle that used them up without
             diverging gets as many again, on from its last state with the CFL cap lowered by
@@ -112,7 +116,11 @@ class GliderCase:
             lower (``steady_with_retry``; costs a second budget of pseudo steps).
         out_of_core: the flow's LU factors on disk (``FlowSettings.lu_out_of_core``): the same
             numbers in less than half the memory; what lets the ``fine`` preset run on a
-            24 GB machine with 2 ranks. Not part of the resume hash.
+            24 GB machine with 2 ranks. Not part of the resume hash. LU only.
+        linear_solver: "lu" (MUMPS, the default) or "ilu": GMRES with additive Schwarz and
+            ILU(0) per rank for the flow and the turbulence (``FlowSettings.linear_solver``):
+            the memory of the matrices alone and a fraction of the time on the finer presets.
+            The same steady state to the steady tolerance; not part of the resume hash.
     """
 
     speed_m_s: float = 0.50
@@ -133,6 +141,7 @@ class GliderCase:
     warm_turbulence: bool = True
     retry_diverged: bool = False
     out_of_core: bool = False
+    linear_solver: str = "lu"
 
     def __post_init__(self):
         check_ranges("glider_case", self, {
@@ -148,17 +157,23 @@ class GliderCase:
             "cfl_max": (self.cfl_max >= 2, ">= 2"),
             "cl_tol": (self.cl_tol > 0, "> 0"),
             "warm_cfl": (self.warm_cfl >= 2, ">= 2"),
+            "linear_solver": (self.linear_solver in LINEAR_SOLVERS, "|".join(LINEAR_SOLVERS)),
         })
+        if self.out_of_core and self.linear_solver != "lu":
+            raise ParameterError("glider_case.out_of_core", self.out_of_core,
+                                 "false with linear_solver 'ilu'", "ILU keeps no LU factors")
         mesh_preset(self.preset)
 
 
-SOLVER_ONLY = ("out_of_core",)
-"""Case fields that change how a point is computed, not its numbers: left out of the hashes
-that decide whether a cached result is still valid."""
+SOLVER_ONLY = ("out_of_core", "linear_solver")
+"""Case fields that change how a point is computed, not the steady state it converges to: left
+out of the hashes that decide whether a cached result is still valid (out of core: the same
+numbers; ILU: the same to the steady tolerance)."""
 
-OUT_OF_CORE_PRESETS = ("default", "fine")
-"""Mesh presets whose flow LU the bench and the study keep on disk (the fine one does not fit
-in core on a 24 GB machine with 2 ranks)."""
+ILU_PRESETS = ("default", "fine", "xfine")
+"""Mesh presets the bench and the study solve with ``linear_solver = "ilu"`` (the fine one's LU
+fits a 24 GB machine with 2 ranks only out of core, in 5 times the memory and twice the time;
+the coarse one keeps the LU, whose results do not depend on the number of ranks)."""
 
 
 REJECT_RISE = 10.0
@@ -253,7 +268,8 @@ class GliderFlow:
             turbulence = RANSSolver(self.mesh, self.tags, case.nu_m2_s, KOmegaSST(),
                                     freestream, U,
                                     RANSSettings(initial_viscosity_ratio=100.0,
-                                                 frozen_iterations=20, release_factor=0.7),
+                                                 frozen_iterations=20, release_factor=0.7,
+                                                 linear_solver=case.linear_solver),
                                     velocity_degree=1)
         # a factorisation every 6th step, GMRES on the current Jacobian in between: coarse,
         # 0.50 m/s, 4 deg: the same 45 steps and CL to 1e-5 in 86 s against 185 s (2 ranks);
@@ -262,7 +278,9 @@ class GliderFlow:
         settings = FlowSettings(degree=1, cfl_initial=2.0, cfl_growth=1.1, cfl_max=case.cfl_max,
                                 lag_tau=True, steady_rtol=1e-8, divergence_factor=1e6,
                                 steady_max_it=case.max_iterations, jacobian_lag=6,
-                                krylov_rtol=1e-2, lu_out_of_core=case.out_of_core)
+                                krylov_rtol=1e-2, lu_out_of_core=case.out_of_core,
+                                linear_solver=case.linear_solver,
+                                krylov_max_it=ILU_MAX_IT if case.linear_solver == "ilu" else 30)
         self.flow = IncompressibleFlow(self.mesh, self.tags, case.nu_m2_s, boundaries,
                                        settings, turbulence=turbulence)
         self._cold_settings = settings
@@ -527,6 +545,7 @@ class GliderFlow:
                "iterations": its, "wall_time_s": time.perf_counter() - t0 + self.setup_time_s,
                "num_cells": self.num_cells, "num_dofs": self.flow.num_dofs(),
                "peak_memory_MB": peak_memory_mb(self.comm),
+               "linear_solver": self.case.linear_solver,
                **{f"wall_y_plus_{k}": v for k, v in self.flow.wall_y_plus_summary().items()},
                "start_alpha_deg": float("nan") if self.started_from is None
                else self.started_from}

@@ -212,13 +212,17 @@ MESH_PRESETS = {
                           growth=0.2),
     "fine": GliderMesh(wing_size=0.014, hull_size=0.01, wake_size=0.14, far_size=0.3,
                        growth=0.15),
+    "xfine": GliderMesh(wing_size=0.01, hull_size=0.007, wake_size=0.1, far_size=0.25,
+                        growth=0.11),
 }
-"""``tiny`` is for tests only; ``coarse`` runs on 2 cores; ``default`` and ``fine`` are for
-larger machines under ``mpiexec -n N``."""
+"""``tiny`` is for tests only; ``coarse`` runs on 2 cores with the LU solver; ``default``,
+``fine`` and ``xfine`` (each about 0.7 times the sizes of the one before) run on 2 cores with
+the ILU solver (``GliderCase.linear_solver``) or the LU out of core, or on larger machines
+under ``mpiexec -n N``."""
 
 
 def mesh_preset(name: str) -> GliderMesh:
-    """The mesh sizes of a preset (``tiny``, ``coarse``, ``default``, ``fine``)."""
+    """The mesh sizes of a preset (``tiny``, ``coarse``, ``default``, ``fine``, ``xfine``)."""
     if name not in MESH_PRESETS:
         raise ParameterError("preset", name, "|".join(MESH_PRESETS))
     return MESH_PRESETS[name]

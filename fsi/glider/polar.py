@@ -26,6 +26,7 @@ import numpy as np
 from mpi4py import MPI
 
 import fsi
+from fsi.errors import ParameterError
 from fsi.glider.flow import (
     COLUMNS,
     SOLVER_ONLY,
@@ -92,6 +93,21 @@ def _next_angle(pending: list[float], starts: dict) -> tuple[float, float | None
     return alpha, min(starts, key=lambda s: (abs(alpha - s), abs(s), s))
 
 
+def _seeds(start_dir, angles, comm) -> dict:
+    """The converged flows of the polar in ``start_dir`` for ``angles``: angle -> start file."""
+    if not comm.bcast((Path(start_dir) / "points").is_dir() if comm.rank == 0 else None,
+                      root=0):
+        raise ParameterError("start_from", str(start_dir), "a glider polar's directory (with "
+                             "points/)")
+    found = None
+    if comm.rank == 0:
+        found = {a: p for a in angles
+                 if (p := _start_path(_point_path(Path(start_dir), a))).exists()}
+        log.info("starts from %s: %s", start_dir,
+                 ", ".join(f"{a:+g} deg" for a in sorted(found)) or "none for these angles")
+    return comm.bcast(found, root=0)
+
+
 def load_point(path: Path, digest: str, comm, retry: bool = False) -> dict | None:
     """The cached point of ``path`` if it has the inputs' hash (and, with ``retry``, converged)."""
     data = read_json(path, comm)
@@ -104,7 +120,8 @@ def load_point(path: Path, digest: str, comm, retry: bool = False) -> dict | Non
 def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None,
                      domain: GliderDomain | None = None, mesh_opts: GliderMesh | None = None,
                      force: bool = False, comm=MPI.COMM_WORLD, fields: bool = True,
-                     sections=None, retry: bool = False, compute: bool = True) -> list[dict]:
+                     sections=None, retry: bool = False, compute: bool = True,
+                     start_dir=None) -> list[dict]:
     """Run (or resume) the polar of ``glider`` (scaled by the case) into ``out``.
 
     ``sections``: optional (right, left) wing profiles [m] at the scaled glider's size (e.g.
@@ -115,6 +132,11 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     With ``case.warm_start`` each new angle starts from the nearest converged one, cached or
     computed in this run (:func:`_next_angle`): from nothing the sweep goes out from 0 deg,
     and an extended polar goes on from the points it has.
+
+    ``start_dir``: another polar's directory (the same glider on a coarser mesh, say): the
+    angles whose converged flow it holds are computed first, each from that flow
+    interpolated onto its own mesh (mesh sequencing), then the others as above. The start
+    changes the path to the steady state, not the state, so it is not part of the hash.
 
     Returns:
         the rows of all requested angles (with ``compute=False``: of those cached), sorted
@@ -159,17 +181,28 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         for alpha in pending:
             log.info("alpha %+.1f deg not computed yet", alpha)
         pending = []
+    seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
-        alpha, source = _next_angle(pending, starts if case.warm_start else {})
+        seeded = [a for a in pending if a in seeds]
+        if seeded:
+            alpha = min(seeded, key=lambda a: (abs(a), a))
+            source = None
+        else:
+            alpha, source = _next_angle(pending, starts if case.warm_start else {})
         pending.remove(alpha)
-        log.info("angle %d of %d to compute: alpha %+.1f deg", i, i + len(pending), alpha)
+        log.info("angle %d of %d to compute: alpha %+.1f deg%s", i, i + len(pending), alpha,
+                 f" from {seeds[alpha]}" if seeded else "")
         path = _point_path(out, alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
-        if source is not None:
+        if seeded:
+            flow.start_from(SavedStart(seeds[alpha], comm))
+        elif source is not None:
             start = starts[source]
             flow.start_from(SavedStart(start, comm) if isinstance(start, Path) else start)
         row = flow.solve_with_restarts()
+        if seeded:
+            row["start_file"] = str(seeds[alpha])
         rows[alpha] = row
         if fields and alpha == max(angles, key=abs):
             flow.write_fields(out / "fields" / f"alpha_{alpha:+.1f}.bp")

@@ -96,12 +96,13 @@ class SoftGliderRun:
     """How the soft-wing glider is computed (shared by its polars and roll points).
 
     Attributes:
-        preset: glider mesh preset (tiny|coarse|default|fine).
+        preset: glider mesh preset (tiny|coarse|default|fine|xfine).
         model: "sst" or "laminar".
         cfl_max: pseudo-time CFL cap (see GliderCase).
         max_iterations: pseudo time steps per angle.
         solid_mesh: solid mesh preset of the deformed sections (coarse|default|fine).
         out_of_core: the flow's LU factors on disk (see GliderCase).
+        linear_solver: "lu" or "ilu" (see GliderCase).
     """
 
     preset: str = "coarse"
@@ -110,6 +111,7 @@ class SoftGliderRun:
     max_iterations: int = 200
     solid_mesh: str = "coarse"
     out_of_core: bool = False
+    linear_solver: str = "lu"
 
     def case(self, speed_m_s: float, **kw):
         """The GliderCase of the scaled-up soft glider at a speed."""
@@ -118,7 +120,7 @@ class SoftGliderRun:
         return GliderCase(speed_m_s=speed_m_s, scale=SOFT_SCALE, preset=self.preset,
                           model=self.model, cfl_max=self.cfl_max,
                           max_iterations=self.max_iterations, out_of_core=self.out_of_core,
-                          **kw)
+                          linear_solver=self.linear_solver, **kw)
 
 
 EFFICIENCY_KEYS = ("alpha_deg", "CL", "CD", "CM_pitch", "eta", "converged", "iterations",

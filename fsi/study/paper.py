@@ -95,7 +95,8 @@ class PaperStudy:
         wing_nu_m2_s: kinematic viscosity of the 2D wing case [m^2/s] (water: 1e-6).
         wing_max_flow_iterations: pseudo steps per 2D flow solve (coarse: 300; some points
             that stop there only drift: an 800-step trial converged one after 616 steps).
-        glider_preset: glider mesh preset tiny | coarse | default | fine.
+        glider_preset: glider mesh preset tiny | coarse | default | fine | xfine (beyond
+            coarse the flow is solved with ILU: ``ILU_PRESETS``).
         glider_model: laminar | sst.
         glider_speeds_m_s: speeds of the rigid validation glider [m/s] (paper: 0.50, 0.26).
         glider_aoa_deg: its angles [deg].
@@ -271,7 +272,7 @@ def _wing_record(r: dict) -> dict:
 
 
 def _glider_cases(study: PaperStudy, comm) -> list[Case]:
-    from fsi.glider.flow import OUT_OF_CORE_PRESETS, GliderCase
+    from fsi.glider.flow import ILU_PRESETS, GliderCase
     from fsi.glider.geometry import GliderDomain, GliderGeometry
     from fsi.glider.polar import fit_summary, run_glider_polar
 
@@ -281,7 +282,7 @@ def _glider_cases(study: PaperStudy, comm) -> list[Case]:
                           preset=study.glider_preset, model=study.glider_model,
                           max_iterations=study.glider_max_iterations,
                           cfl_max=study.glider_cfl_max,
-                          out_of_core=study.glider_preset in OUT_OF_CORE_PRESETS)
+                          linear_solver="ilu" if study.glider_preset in ILU_PRESETS else "lu")
 
         def run(directory: Path, force: bool, retry: bool, case=case) -> dict:
             rows = run_glider_polar(case, directory, force=force, comm=comm, fields=False,
@@ -299,14 +300,14 @@ def _glider_cases(study: PaperStudy, comm) -> list[Case]:
 
 
 def _soft_run(study: PaperStudy):
-    from fsi.glider.flow import OUT_OF_CORE_PRESETS
+    from fsi.glider.flow import ILU_PRESETS
     from fsi.glider.softwing import SoftGliderRun
 
     return SoftGliderRun(preset=study.glider_preset, model=study.glider_model,
                          cfl_max=study.glider_cfl_max,
                          max_iterations=study.glider_max_iterations,
                          solid_mesh=study.solid_mesh,
-                         out_of_core=study.glider_preset in OUT_OF_CORE_PRESETS)
+                         linear_solver="ilu" if study.glider_preset in ILU_PRESETS else "lu")
 
 
 def _result_inputs(settings) -> dict:
