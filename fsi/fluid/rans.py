@@ -56,8 +56,9 @@ BOUNDARY_LAYER_GRAD_DIV = 50.0
 accuracy on Schaefer-Turek 2D-1 (coarse mesh cL -59 %)."""
 
 ILU_RTOL = 1e-6
-"""Relative tolerance of the k and ln omega solves with ``linear_solver = "ilu"`` (each is the
-update of one pseudo step, so its error is a fraction of that step's change)."""
+"""Relative tolerance of the k and ln omega solves with ``linear_solver = "ilu"`` (k is solved
+for its new value, ln omega for its change over the pseudo step; a residual of 1e-6 of the
+right-hand side is far below what one pseudo step changes)."""
 ILU_MAX_IT = 200
 
 
