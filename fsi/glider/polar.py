@@ -183,26 +183,26 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         pending = []
     seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
-        seeded = [a for a in pending if a in seeds]
-        if seeded:
-            alpha = min(seeded, key=lambda a: (abs(a), a))
-            source = None
+        with_seed = [a for a in pending if a in seeds]
+        if with_seed:  # the angles with a flow in start_dir go first
+            alpha, source = min(with_seed, key=lambda a: (abs(a), a)), None
         else:
             alpha, source = _next_angle(pending, starts if case.warm_start else {})
+        seed = seeds.get(alpha)
         pending.remove(alpha)
         log.info("angle %d of %d to compute: alpha %+.1f deg%s", i, i + len(pending), alpha,
-                 f" from {seeds[alpha]}" if seeded else "")
+                 "" if seed is None else f" from {seed}")
         path = _point_path(out, alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
-        if seeded:
-            flow.start_from(SavedStart(seeds[alpha], comm))
+        if seed is not None:
+            flow.start_from(SavedStart(seed, comm))
         elif source is not None:
             start = starts[source]
             flow.start_from(SavedStart(start, comm) if isinstance(start, Path) else start)
         row = flow.solve_with_restarts()
-        if seeded:
-            row["start_file"] = str(seeds[alpha])
+        if seed is not None:
+            row["start_file"] = str(seed)
         rows[alpha] = row
         if fields and alpha == max(angles, key=abs):
             flow.write_fields(out / "fields" / f"alpha_{alpha:+.1f}.bp")
