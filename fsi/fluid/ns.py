@@ -697,7 +697,7 @@ class IncompressibleFlow:
 
     def _configure_factor(self) -> None:
         """MUMPS options of the flow's LU that the settings choose (again after a reset)."""
-        if self.settings.lu_out_of_core and self.settings.linear_solver == "lu":
+        if self.settings.lu_out_of_core:  # LU only (FlowSettings refuses it with ILU)
             pc = self.ksp.getPC()
             pc.setFactorSetUpSolverType()
             pc.getFactorMatrix().setMumpsIcntl(22, 1)
