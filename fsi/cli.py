@@ -302,6 +302,7 @@ def _glider(args) -> int:
                  "scale": args.scale, "max_iterations": args.max_it, "cfl_max": args.cfl_max,
                  "half": None if args.full is None else not args.full,
                  "out_of_core": args.out_of_core, "linear_solver": args.linear_solver,
+                 "checkpoint_every": args.checkpoint_every,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(case, overrides)
     _override(glider, {"span_m": args.span, "chord_m": args.chord,
@@ -435,6 +436,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start-from", metavar="DIR",
                    help="start each angle that the polar in DIR has converged from that flow "
                    "(e.g. the same glider on a coarser preset: mesh sequencing)")
+    p.add_argument("--checkpoint-every", type=int, metavar="N",
+                   help="save an unfinished angle's flow every N pseudo steps (default 20; "
+                   "0: never); a rerun goes on from there")
     p.add_argument("--force", action="store_true", help="recompute angles already done")
     p.add_argument("--retry", action="store_true",
                    help="recompute the angles done before that did not converge (a resume "

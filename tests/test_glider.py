@@ -4,6 +4,7 @@ import json
 import math
 import subprocess
 import sys
+from dataclasses import replace
 
 import dolfinx
 import numpy as np
@@ -63,6 +64,7 @@ def test_domain_smaller_than_the_papers_is_refused(key):
 def test_glider_cli_bad_input_exit_2(tmp_path):
     for args in (["--span", "-1"], ["--aoa", "-30,0"], ["--preset", "huge"],
                  ["--speed", "0"], ["--cfl-max", "1"], ["--linear-solver", "ilu", "--out-of-core"],
+                 ["--checkpoint-every", "-1"],
                  ["--preset", "tiny", "--aoa", "0", "--start-from", str(tmp_path / "none")]):
         r = subprocess.run([sys.executable, "-m", "fsi.cli", "glider", "polar", *args,
                             "--out", str(tmp_path)], capture_output=True, text=True)
@@ -463,6 +465,43 @@ def test_a_polar_on_a_finer_mesh_starts_from_a_coarser_ones_flows(tmp_path):
         assert abs(seeded[key] - cold[key]) < 1e-4 * max(abs(cold[key]), 0.01), key
     with pytest.raises(ParameterError, match="start_from"):
         run_glider_polar(case, tmp_path / "x", comm=MPI.COMM_SELF, start_dir=tmp_path / "no")
+
+
+class _Stopped(Exception):
+    """The run stopped from outside (a session's end, a killed job)."""
+
+
+def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, monkeypatch):
+    """A polar stopped in the middle of an angle (after pseudo step 12, checkpoints every 5)
+    goes on at the rerun from the checkpoint of step 10, also under another CFL cap (the
+    checkpoint belongs to the flow's inputs, not to the solver's path), and reaches the flow
+    of the uninterrupted run (1e-4); the row counts the steps and time before the stop, and
+    the checkpoint is removed once the angle is done."""
+    case = _tiny_case(aoa_deg=[4.0], checkpoint_every=5)
+    whole = run_glider_polar(case, tmp_path / "whole", comm=MPI.COMM_SELF, fields=False)[0]
+    assert whole["converged"] and whole["iterations"] > 15
+    assert not (tmp_path / "whole" / "points" / "alpha_+04.000.partial.npz").exists()
+    take_step = GliderFlow._after_step
+
+    def stop_after_12(self, it, cfl):
+        take_step(self, it, cfl)
+        if self.steps_taken == 12:
+            raise _Stopped
+
+    monkeypatch.setattr(GliderFlow, "_after_step", stop_after_12)
+    with pytest.raises(_Stopped):
+        run_glider_polar(case, tmp_path / "cut", comm=MPI.COMM_SELF, fields=False)
+    monkeypatch.undo()
+    partial = tmp_path / "cut" / "points" / "alpha_+04.000.partial.npz"
+    assert partial.exists() and not partial.with_name("alpha_+04.000.json").exists()
+    lower_cap = replace(case, cfl_max=50.0)
+    resumed = run_glider_polar(lower_cap, tmp_path / "cut", comm=MPI.COMM_SELF,
+                               fields=False)[0]
+    assert resumed["converged"] and resumed["resumed_from_step"] == 10
+    assert resumed["iterations"] > 10 and resumed["wall_time_s"] > 0
+    assert not partial.exists()
+    for key in ("CL", "CD", "CM_pitch"):
+        assert abs(resumed[key] - whole[key]) < 1e-4 * max(abs(whole[key]), 0.01), key
 
 
 @pytest.mark.parametrize("model", ["laminar", "sst"])

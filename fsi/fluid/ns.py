@@ -804,7 +804,8 @@ class IncompressibleFlow:
             raise ConvergenceError(f"flow: residual is not finite at {where}")
 
     def solve_steady(self, monitor: Callable[[], float | np.ndarray] | None = None,
-                     monitor_tol: float | None = None) -> StepReport:
+                     monitor_tol: float | None = None,
+                     after_step: Callable[[int, float], None] | None = None) -> StepReport:
         """Steady state by pseudo-transient Newton (with the RANS model if there is one).
 
         Converged when the residual fell by ``steady_rtol`` (or below ``steady_atol``) and
@@ -813,6 +814,10 @@ class IncompressibleFlow:
         component) changed by less than ``monitor_tol`` over the last ``MONITOR_WINDOW`` (10)
         iterations. (With 3 iterations
         of 1e-4 each, SST airfoil runs stopped with CL still drifting by 1e-2.)
+
+        ``after_step(it, cfl)``, if given, is called (on every rank) after each pseudo step
+        ``it`` has updated the state, with the CFL number of the step to come: e.g. to save
+        a checkpoint of a long solve.
 
         Raises:
             ConvergenceError: on a non-finite residual; the state before the failing step is
@@ -892,6 +897,8 @@ class IncompressibleFlow:
                 self.restore(saved)
                 raise ConvergenceError(f"{exc} at pseudo step {it}") from exc
             cfl = min(cfl * s.cfl_growth, s.cfl_max)
+            if after_step is not None:
+                after_step(it, cfl)
         else:
             converged = False
         wall = time.perf_counter() - t0

@@ -121,6 +121,12 @@ class GliderCase:
             ILU(0) per rank for the flow and the turbulence (``FlowSettings.linear_solver``):
             the memory of the matrices alone and a fraction of the time on the finer presets.
             The same steady state to the steady tolerance; not part of the resume hash.
+        checkpoint_every: in a polar, every this many pseudo steps an unfinished angle's flow
+            is saved (``DIR/points/alpha_<a>.partial.npz``, with the step, the CFL number and
+            the time so far), and a rerun goes on from there instead of from the angle's
+            start (:func:`~fsi.glider.polar.run_glider_polar`); 0: never. Not while SST is
+            still developing from uniform flow (its frozen steps and the floor's release).
+            Not part of the resume hash (it changes the path to the steady state).
     """
 
     speed_m_s: float = 0.50
@@ -142,6 +148,7 @@ class GliderCase:
     retry_diverged: bool = False
     out_of_core: bool = False
     linear_solver: str = "lu"
+    checkpoint_every: int = 20
 
     def __post_init__(self):
         check_ranges("glider_case", self, {
@@ -158,6 +165,7 @@ class GliderCase:
             "cl_tol": (self.cl_tol > 0, "> 0"),
             "warm_cfl": (self.warm_cfl >= 2, ">= 2"),
             "linear_solver": (self.linear_solver in LINEAR_SOLVERS, "|".join(LINEAR_SOLVERS)),
+            "checkpoint_every": (self.checkpoint_every >= 0, ">= 0 pseudo steps (0: never)"),
         })
         if self.out_of_core and self.linear_solver != "lu":
             raise ParameterError("glider_case.out_of_core", self.out_of_core,
@@ -165,10 +173,10 @@ class GliderCase:
         mesh_preset(self.preset)
 
 
-SOLVER_ONLY = ("out_of_core", "linear_solver")
+SOLVER_ONLY = ("out_of_core", "linear_solver", "checkpoint_every")
 """Case fields that change how a point is computed, not the steady state it converges to: left
 out of the hashes that decide whether a cached result is still valid (out of core: the same
-numbers; ILU: the same to the steady tolerance)."""
+numbers; ILU: the same to the steady tolerance; checkpoints: a start like a neighbour's flow)."""
 
 ILU_PRESETS = ("default", "fine", "xfine")
 """Mesh presets the bench and the study solve with ``linear_solver = "ilu"`` (the fine one's LU
@@ -288,6 +296,12 @@ class GliderFlow:
         self._parts = self._part_nodes()
         self.setup_time_s = time.perf_counter() - t0
         self.history = []
+        self.checkpoint: Path | None = None
+        """Where :meth:`solve` saves the unfinished flow every ``case.checkpoint_every`` steps."""
+        self.checkpoint_key = ""  # stored with it: the inputs the flow is a state of
+        self._created = t0
+        self.steps_taken = 0  # pseudo steps of this angle over all attempts (and a checkpoint's)
+        self.resumed = None  # (step, wall time [s]) of the checkpoint this flow went on from
 
     @property
     def num_cells(self) -> int:
@@ -379,6 +393,48 @@ class GliderFlow:
                  "box take the freestream), CFL %g", self.model.alpha_deg, alpha_old,
                  " with its k and omega" if carry else "", n_out,
                  self.flow.settings.cfl_initial)
+
+    def resume_from(self, saved: "SavedStart") -> None:
+        """Go on from a checkpoint of this angle's unfinished solve (:meth:`solve`).
+
+        The saved flow (and k, ln omega) as a start of the same angle, the pseudo time at the
+        checkpoint's CFL number under its cap; the steps and time already spent are carried
+        over (``steps_taken``, ``resumed``). The attempts of :meth:`solve_with_restarts`
+        begin anew from this state.
+        """
+        meta = saved.meta
+        self.start_from(saved)
+        # the case's cap, unless the checkpoint's solve had lowered it (a stalled solve's
+        # continuation): then that one, if lower still
+        cap = self.case.cfl_max if meta["cfl_max"] >= meta["case_cfl_max"] else \
+            min(meta["cfl_max"], self.case.cfl_max)
+        self.flow.settings = replace(self._cold_settings, cfl_max=cap,
+                                     cfl_initial=min(meta["cfl"], cap))
+        self.steps_taken = int(meta["step"])
+        self.resumed = (self.steps_taken, meta["wall_time_s"])
+        log.info("alpha %+.1f deg resumes at pseudo step %d (CFL %g, cap %g) after %.0f s",
+                 self.model.alpha_deg, self.steps_taken, self.flow.settings.cfl_initial, cap,
+                 meta["wall_time_s"])
+
+    def _after_step(self, it: int, cfl: float) -> None:
+        """Count the pseudo step; every ``case.checkpoint_every``-th, save the flow.
+
+        The file holds ``checkpoint_key`` (which inputs it is a state of), the step count,
+        the CFL number of the next step, the cap in force and the case's cap, and the time
+        spent on the angle so far.
+        """
+        self.steps_taken += 1
+        every = self.case.checkpoint_every
+        turbulence = self.flow.turbulence
+        if self.checkpoint is None or every == 0 or self.steps_taken % every or (
+                turbulence is not None and turbulence.frozen()):
+            return
+        spent = time.perf_counter() - self._created + (self.resumed[1] if self.resumed else 0.0)
+        save_start(self, self.checkpoint, key=self.checkpoint_key, step=self.steps_taken,
+                   cfl=cfl, cfl_max=self.flow.settings.cfl_max, case_cfl_max=self.case.cfl_max,
+                   wall_time_s=spent)
+        log.info("alpha %+.1f deg: checkpoint at pseudo step %d (%s)", self.model.alpha_deg,
+                 self.steps_taken, self.checkpoint.name)
 
     def _part_nodes(self) -> list:
         """(name, coordinates, indices in the mixed state) of the wall nodes of each part.
@@ -525,7 +581,8 @@ class GliderFlow:
         try:
             def steady():
                 return self.flow.solve_steady(monitor=self._monitor,
-                                              monitor_tol=self.case.cl_tol)
+                                              monitor_tol=self.case.cl_tol,
+                                              after_step=self._after_step)
 
             report = steady_with_retry(self.flow, steady) if self.case.retry_diverged \
                 else steady()
@@ -588,11 +645,12 @@ def _at_nodes(space, f, geo: np.ndarray, n_nodes: int) -> np.ndarray:
     return out
 
 
-def save_start(flow: GliderFlow, path: Path) -> None:
+def save_start(flow: GliderFlow, path: Path, **meta: float | str) -> None:
     """Write the flow of ``flow`` as a warm start file ``path`` (.npz, collective).
 
     Nodes are numbered by their mesh-input (gmsh) index, so the file does not depend on the
-    partition.
+    partition. ``meta``: numbers stored with it (a checkpoint's step, CFL number, time), read
+    back as :attr:`SavedStart.meta`.
     """
     mesh = flow.mesh
     geo = mesh.geometry.dofmaps[0]
@@ -617,7 +675,7 @@ def save_start(flow: GliderFlow, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.stem + ".tmp.npz")
         np.savez(tmp, alpha_deg=flow.model.alpha_deg, moment_ref=flow.model.glider.moment_ref,
-                 **data)
+                 **data, **{f"meta_{k}": v for k, v in meta.items()})
         tmp.replace(path)
     flow.comm.barrier()
 
@@ -626,7 +684,8 @@ class SavedStart:
     """A warm start read back from :func:`save_start` (collective).
 
     The P1 mesh, velocity, pressure (and SST's k and ln omega) of a converged angle, for
-    :meth:`GliderFlow.start_from`.
+    :meth:`GliderFlow.start_from`, or of a checkpoint, for :meth:`GliderFlow.resume_from`;
+    ``meta`` holds the numbers :func:`save_start` stored with it.
     """
 
     def __init__(self, path: Path, comm=MPI.COMM_WORLD):
@@ -637,9 +696,10 @@ class SavedStart:
         data = np.load(path) if comm.rank == 0 else None
         x = data["x"] if data is not None else np.zeros((0, 3))
         cells = data["cells"] if data is not None else np.zeros((0, 4), dtype=np.int64)
-        self.alpha_deg, pivot = comm.bcast(
-            (float(data["alpha_deg"]), data["moment_ref"].tolist()) if data is not None
-            else None, root=0)
+        self.alpha_deg, pivot, self.meta = comm.bcast(
+            (float(data["alpha_deg"]), data["moment_ref"].tolist(),
+             {k[5:]: data[k].item() for k in data.files if k.startswith("meta_")})
+            if data is not None else None, root=0)
         self.moment_ref = np.array(pivot)
         element = basix.ufl.element("Lagrange", "tetrahedron", 1, shape=(3,))
         mesh = dolfinx.mesh.create_mesh(comm, cells.astype(np.int64), ufl.Mesh(element), x)

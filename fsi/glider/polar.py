@@ -8,7 +8,10 @@ kept as such too: from the same inputs and start it fails again as a rule (up to
 pseudo steps of the coarse glider; 2-rank runs are not bitwise reproducible, so not always),
 so it is tried again only when asked (``retry``).
 A converged angle also writes its flow (``alpha_<a>.start.npz``), from which a resumed polar
-starts the next angle on that side as an uninterrupted one starts it from memory.
+starts the next angle on that side as an uninterrupted one starts it from memory. An angle
+still being solved saves its flow every ``checkpoint_every`` pseudo steps
+(``alpha_<a>.partial.npz``, removed when the angle is done), so that a polar stopped in the
+middle of a long angle goes on from there rather than from that angle's start.
 ``glider_polar.csv`` / ``.json`` / ``.png`` and the resolved ``case.toml`` are rewritten from all
 points of the current case after every angle.
 """
@@ -51,12 +54,21 @@ NOT_HASHED = ("aoa_deg",) + SOLVER_ONLY
 ones give the same numbers."""
 
 
+PATH_ONLY = ("max_iterations", "cfl_max", "cl_tol", "warm_start", "warm_cfl", "retry_diverged")
+"""Case fields that decide how far and by which path an angle's solve goes, not the flow it is
+a state of: a checkpoint saved under one value starts the solve under another."""
+
+
 def case_hash(glider: GliderGeometry, domain: GliderDomain, mesh: GliderMesh,
-              case: GliderCase, sections=None) -> str:
-    """Hash of everything a point depends on except its angle (and the code version)."""
+              case: GliderCase, sections=None, exclude: tuple = NOT_HASHED) -> str:
+    """Hash of everything a point depends on except its angle (and the code version).
+
+    ``exclude``: the case fields left out (with ``NOT_HASHED + PATH_ONLY``: the key of a
+    checkpoint).
+    """
     key = {"fsi": fsi.__version__, "glider": asdict(glider), "domain": asdict(domain),
            "mesh": asdict(mesh),
-           "case": {k: v for k, v in asdict(case).items() if k not in NOT_HASHED},
+           "case": {k: v for k, v in asdict(case).items() if k not in exclude},
            "sections": None if sections is None else [
                np.round(np.vstack([p.upper, p.lower]), 12).tolist() for p in sections]}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
@@ -69,6 +81,28 @@ def _point_path(out: Path, alpha: float) -> Path:
 def _start_path(point: Path) -> Path:
     """The warm start file written beside a converged point (:func:`save_start`)."""
     return point.with_suffix(".start.npz")
+
+
+def _partial_path(point: Path) -> Path:
+    """The checkpoint of an unfinished angle beside its point (``case.checkpoint_every``)."""
+    return point.with_suffix(".partial.npz")
+
+
+def _checkpoints(out: Path, angles, key: str, comm) -> dict:
+    """The checkpoints in ``out`` of ``angles`` saved under ``key``: angle -> file."""
+    found = None
+    if comm.rank == 0:
+        found = {}
+        for a in angles:
+            path = _partial_path(_point_path(out, a))
+            if path.exists():
+                with np.load(path) as data:  # lazy: the key alone is read
+                    same = "meta_key" in data.files and data["meta_key"].item() == key
+                if same:
+                    found[a] = path
+                else:
+                    log.info("alpha %+.1f deg: %s is of other inputs, not used", a, path.name)
+    return comm.bcast(found, root=0)
 
 
 IN_MEMORY_STARTS = 2
@@ -138,6 +172,12 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     interpolated onto its own mesh (mesh sequencing), then the others as above. The start
     changes the path to the steady state, not the state, so it is not part of the hash.
 
+    An angle interrupted in its solve goes on from its last checkpoint
+    (``case.checkpoint_every``; saved under the inputs that decide its flow, so also under
+    another CFL cap or step budget), before any other angle; its row then has
+    ``resumed_from_step``, and ``iterations`` (if no restart from uniform flow followed)
+    and ``wall_time_s`` include the steps and time before the checkpoint.
+
     Returns:
         the rows of all requested angles (with ``compute=False``: of those cached), sorted
         by angle.
@@ -149,6 +189,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     domain = domain or GliderDomain()
     mesh_opts = mesh_opts or mesh_preset(case.preset)
     digest = case_hash(g, domain, mesh_opts, case, sections)
+    key = case_hash(g, domain, mesh_opts, case, sections, NOT_HASHED + PATH_ONLY)
     log.info("glider polar: L %.4g m, span %.4g m, chord %.4g m (scale %.4g), U %.3g m/s, "
              "Re_L %.4g, %s, preset %s, %s model", g.hull_length_m, g.span_m, g.chord_m, scale,
              case.speed_m_s, reynolds(g, case), case.model, case.preset,
@@ -181,33 +222,47 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         for alpha in pending:
             log.info("alpha %+.1f deg not computed yet", alpha)
         pending = []
+    partial = {} if force else _checkpoints(out, pending, key, comm)
     seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
-        with_seed = [a for a in pending if a in seeds]
-        if with_seed:  # the angles with a flow in start_dir go first
-            alpha, source = min(with_seed, key=lambda a: (abs(a), a)), None
+        first = [a for a in pending if a in partial] or [a for a in pending if a in seeds]
+        if first:  # interrupted angles, then those with a flow in start_dir
+            alpha, source = min(first, key=lambda a: (abs(a), a)), None
         else:
             alpha, source = _next_angle(pending, starts if case.warm_start else {})
-        seed = seeds.get(alpha)
+        checkpoint, seed = partial.get(alpha), seeds.get(alpha)
         pending.remove(alpha)
         log.info("angle %d of %d to compute: alpha %+.1f deg%s", i, i + len(pending), alpha,
+                 f" from its checkpoint {checkpoint}" if checkpoint is not None else
                  "" if seed is None else f" from {seed}")
         path = _point_path(out, alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
-        if seed is not None:
+        flow.checkpoint, flow.checkpoint_key = _partial_path(path), key
+        if checkpoint is not None:
+            flow.resume_from(SavedStart(checkpoint, comm))
+        elif seed is not None:
             flow.start_from(SavedStart(seed, comm))
         elif source is not None:
             start = starts[source]
             flow.start_from(SavedStart(start, comm) if isinstance(start, Path) else start)
         row = flow.solve_with_restarts()
-        if seed is not None:
+        if seed is not None and checkpoint is None:
             row["start_file"] = str(seed)
+        if flow.resumed is not None:
+            step, spent = flow.resumed
+            row["resumed_from_step"] = step
+            row["wall_time_s"] += spent
+            if row["iterations"] > 0 and not any(r.startswith("uniform flow")
+                                                 for r in row.get("restarts", [])):
+                row["iterations"] += step
         rows[alpha] = row
         if fields and alpha == max(angles, key=abs):
             flow.write_fields(out / "fields" / f"alpha_{alpha:+.1f}.bp")
         write_json(path, {"hash": digest, "row": row, "history": flow.history,
                           "mesh": flow.mesh_info}, comm)
+        if comm.rank == 0:  # the point is done: its checkpoint has served
+            _partial_path(path).unlink(missing_ok=True)
         flow.destroy()  # its LU factors now; a warm start needs only its mesh and fields
         if case.warm_start and row["converged"]:
             save_start(flow, _start_path(path))
