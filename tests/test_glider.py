@@ -476,7 +476,8 @@ def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, mon
     goes on at the rerun from the checkpoint of step 10, also under another CFL cap (the
     checkpoint belongs to the flow's inputs, not to the solver's path), and reaches the flow
     of the uninterrupted run (1e-4); the row counts the steps and time before the stop, and
-    the checkpoint is removed once the angle is done."""
+    the checkpoint is removed once the angle is done (measured: 10 + 15 steps against 25,
+    C_L to 2e-10; both converged by the residual)."""
     case = _tiny_case(aoa_deg=[4.0], checkpoint_every=5)
     whole = run_glider_polar(case, tmp_path / "whole", comm=MPI.COMM_SELF, fields=False)[0]
     assert whole["converged"] and whole["iterations"] > 15
@@ -498,10 +499,10 @@ def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, mon
     resumed = run_glider_polar(lower_cap, tmp_path / "cut", comm=MPI.COMM_SELF,
                                fields=False)[0]
     assert resumed["converged"] and resumed["resumed_from_step"] == 10
-    assert resumed["iterations"] > 10 and resumed["wall_time_s"] > 0
+    assert abs(resumed["iterations"] - whole["iterations"]) <= 2
     assert not partial.exists()
     for key in ("CL", "CD", "CM_pitch"):
-        assert abs(resumed[key] - whole[key]) < 1e-4 * max(abs(whole[key]), 0.01), key
+        assert resumed[key] == pytest.approx(whole[key], rel=1e-7), key
 
 
 @pytest.mark.parametrize("model", ["laminar", "sst"])

@@ -151,3 +151,45 @@ def test_glider_serial_and_parallel_agree():
 
     rel = _relative_spread(run)
     assert rel.max() < 1e-6, rel
+
+
+@pytest.mark.mpi
+def test_a_checkpoint_saved_on_all_ranks_resumes_on_one(tmp_path, monkeypatch):
+    """A tiny laminar polar (4 deg, checkpoints every 5 steps) stopped after pseudo step 12 on
+    all ranks goes on from its step-10 checkpoint (nodes in the mesh input's numbering, not
+    the partition's) on one rank, to the flow of an uninterrupted one-rank run (1e-6; both
+    converged by the residual, measured: 2e-10 serially)."""
+    import shutil
+    from pathlib import Path
+
+    from fsi.glider.flow import GliderCase, GliderFlow
+    from fsi.glider.polar import run_glider_polar
+
+    world = MPI.COMM_WORLD
+    shared = Path(world.bcast(str(tmp_path), root=0)) / "cut"
+    case = GliderCase(preset="tiny", model="laminar", max_iterations=60, aoa_deg=[4.0],
+                      checkpoint_every=5)
+
+    class Stopped(Exception):
+        pass
+
+    take_step = GliderFlow._after_step
+
+    def stop_after_12(self, it, cfl):
+        take_step(self, it, cfl)
+        if self.steps_taken == 12:
+            raise Stopped
+
+    monkeypatch.setattr(GliderFlow, "_after_step", stop_after_12)
+    with pytest.raises(Stopped):
+        run_glider_polar(case, shared, comm=world, fields=False)
+    monkeypatch.undo()
+    world.barrier()
+    mine = tmp_path / f"rank{world.rank}"
+    shutil.copytree(shared, mine / "cut")  # each rank resumes its own copy
+    world.barrier()
+    resumed = run_glider_polar(case, mine / "cut", comm=MPI.COMM_SELF, fields=False)[0]
+    whole = run_glider_polar(case, mine / "whole", comm=MPI.COMM_SELF, fields=False)[0]
+    assert resumed["resumed_from_step"] == 10 and resumed["converged"] and whole["converged"]
+    for key in ("CL", "CD", "CM_pitch"):
+        assert resumed[key] == pytest.approx(whole[key], rel=1e-6), key
