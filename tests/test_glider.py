@@ -467,6 +467,27 @@ def test_a_polar_on_a_finer_mesh_starts_from_a_coarser_ones_flows(tmp_path):
         run_glider_polar(case, tmp_path / "x", comm=MPI.COMM_SELF, start_dir=tmp_path / "no")
 
 
+def test_a_converged_angle_is_kept_under_another_cfl_cap_one_that_did_not_is_not(tmp_path):
+    """The CFL cap and the step budget change the path to the steady state, not the state: a
+    converged point is reused under others; a point that did not converge is computed again
+    under a new budget (it may converge now, and does)."""
+    short = _tiny_case(aoa_deg=[4.0], max_iterations=5)
+    first = run_glider_polar(short, tmp_path, comm=MPI.COMM_SELF, fields=False)[0]
+    assert not first["converged"]
+    longer = replace(short, max_iterations=60)
+    again = run_glider_polar(longer, tmp_path, comm=MPI.COMM_SELF, fields=False)[0]
+    assert again["converged"] and again["wall_time_s"] != first["wall_time_s"]
+    kept = run_glider_polar(replace(longer, cfl_max=50.0), tmp_path, comm=MPI.COMM_SELF,
+                            fields=False)[0]
+    assert kept["wall_time_s"] == again["wall_time_s"]  # read back, not recomputed
+    assert kept["CL"] == again["CL"]
+    assert kept["cfl_max"] == longer.cfl_max
+    # the model is not a path: another one is computed
+    sst = run_glider_polar(replace(longer, model="sst", max_iterations=1), tmp_path,
+                           comm=MPI.COMM_SELF, fields=False)[0]
+    assert sst["iterations"] <= 2 and not sst["converged"]
+
+
 class _Stopped(Exception):
     """The run stopped from outside (a session's end, a killed job)."""
 

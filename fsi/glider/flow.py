@@ -602,7 +602,7 @@ class GliderFlow:
                "iterations": its, "wall_time_s": time.perf_counter() - t0 + self.setup_time_s,
                "num_cells": self.num_cells, "num_dofs": self.flow.num_dofs(),
                "peak_memory_MB": peak_memory_mb(self.comm),
-               "linear_solver": self.case.linear_solver,
+               "linear_solver": self.case.linear_solver, "cfl_max": self.case.cfl_max,
                **{f"wall_y_plus_{k}": v for k, v in self.flow.wall_y_plus_summary().items()},
                "start_alpha_deg": float("nan") if self.started_from is None
                else self.started_from}

@@ -54,17 +54,27 @@ NOT_HASHED = ("aoa_deg",) + SOLVER_ONLY
 ones give the same numbers."""
 
 
-PATH_ONLY = ("max_iterations", "cfl_max", "cl_tol", "warm_start", "warm_cfl", "retry_diverged")
-"""Case fields that decide how far and by which path an angle's solve goes, not the flow it is
-a state of: a checkpoint saved under one value starts the solve under another."""
+PATH_ONLY = ("max_iterations", "cfl_max", "warm_start", "warm_cfl", "warm_turbulence",
+             "retry_diverged")
+"""Case fields that decide by which path and how far an angle's solve goes, not the steady
+state it converges to: a converged point is reused under other values of them (its
+``point_key``), a point that did not converge only under the same (its hash: it may converge
+under others)."""
+
+CONVERGED_KEY = NOT_HASHED + PATH_ONLY
+"""What the key of a converged point leaves out of the case."""
+
+CHECKPOINT_KEY = CONVERGED_KEY + ("cl_tol",)
+"""What the key of a checkpoint leaves out of the case: it is a state on the way, and the
+monitor's tolerance only says where the way ends."""
 
 
 def case_hash(glider: GliderGeometry, domain: GliderDomain, mesh: GliderMesh,
               case: GliderCase, sections=None, exclude: tuple = NOT_HASHED) -> str:
     """Hash of everything a point depends on except its angle (and the code version).
 
-    ``exclude``: the case fields left out (with ``NOT_HASHED + PATH_ONLY``: the key of a
-    checkpoint).
+    ``exclude``: the case fields left out (``CONVERGED_KEY``: the key of a converged point;
+    ``CHECKPOINT_KEY``: of a checkpoint).
     """
     key = {"fsi": fsi.__version__, "glider": asdict(glider), "domain": asdict(domain),
            "mesh": asdict(mesh),
@@ -142,13 +152,21 @@ def _seeds(start_dir, angles, comm) -> dict:
     return comm.bcast(found, root=0)
 
 
-def load_point(path: Path, digest: str, comm, retry: bool = False) -> dict | None:
-    """The cached point of ``path`` if it has the inputs' hash (and, with ``retry``, converged)."""
+def load_point(path: Path, digest: str, comm, retry: bool = False,
+               key: str | None = None) -> dict | None:
+    """The cached point of ``path`` if it is of these inputs, else None.
+
+    It is if it has the inputs' hash ``digest``, or if it converged and has their ``key``
+    (:data:`CONVERGED_KEY`: the same steady state under another CFL cap or step budget); with
+    ``retry`` only if it converged.
+    """
     data = read_json(path, comm)
-    if data is None or data.get("hash") != digest or (
-            retry and not data.get("row", {}).get("converged")):
+    if data is None:
         return None
-    return data
+    converged = bool(data.get("row", {}).get("converged"))
+    same = data.get("hash") == digest or (
+        converged and key is not None and data.get("key") == key)
+    return data if same and (converged or not retry) else None
 
 
 def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None,
@@ -172,9 +190,11 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     interpolated onto its own mesh (mesh sequencing), then the others as above. The start
     changes the path to the steady state, not the state, so it is not part of the hash.
 
-    An angle interrupted in its solve goes on from its last checkpoint
-    (``case.checkpoint_every``; saved under the inputs that decide its flow, so also under
-    another CFL cap or step budget), before any other angle; its row then has
+    A cached angle is kept if it has the case's hash, or if it converged under other values of
+    the path-only fields (:data:`PATH_ONLY`: another CFL cap, step budget or start). An angle
+    interrupted in its solve goes on from its last checkpoint (``case.checkpoint_every``;
+    saved under the inputs that decide its flow, :data:`CHECKPOINT_KEY`), before any other
+    angle; its row then has
     ``resumed_from_step``, and ``iterations`` (if no restart from uniform flow followed)
     and ``wall_time_s`` include the steps and time before the checkpoint.
 
@@ -189,7 +209,8 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     domain = domain or GliderDomain()
     mesh_opts = mesh_opts or mesh_preset(case.preset)
     digest = case_hash(g, domain, mesh_opts, case, sections)
-    key = case_hash(g, domain, mesh_opts, case, sections, NOT_HASHED + PATH_ONLY)
+    key = case_hash(g, domain, mesh_opts, case, sections, CONVERGED_KEY)
+    checkpoint_key = case_hash(g, domain, mesh_opts, case, sections, CHECKPOINT_KEY)
     log.info("glider polar: L %.4g m, span %.4g m, chord %.4g m (scale %.4g), U %.3g m/s, "
              "Re_L %.4g, %s, preset %s, %s model", g.hull_length_m, g.span_m, g.chord_m, scale,
              case.speed_m_s, reynolds(g, case), case.model, case.preset,
@@ -206,7 +227,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     starts = {}  # converged angle -> its flow (the latest ones) or its start file
     for alpha in angles:
         path = _point_path(out, alpha)
-        point = None if force else load_point(path, digest, comm, retry)
+        point = None if force else load_point(path, digest, comm, retry, key)
         if point is None:
             pending.append(alpha)
             continue
@@ -222,7 +243,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         for alpha in pending:
             log.info("alpha %+.1f deg not computed yet", alpha)
         pending = []
-    partial = {} if force else _checkpoints(out, pending, key, comm)
+    partial = {} if force else _checkpoints(out, pending, checkpoint_key, comm)
     seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
         first = [a for a in pending if a in partial] or [a for a in pending if a in seeds]
@@ -238,7 +259,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         path = _point_path(out, alpha)
         flow = GliderFlow(GliderModel(g, alpha, sections=sections, half=case.half,
                                       domain=domain), case, comm, mesh_opts)
-        flow.checkpoint, flow.checkpoint_key = _partial_path(path), key
+        flow.checkpoint, flow.checkpoint_key = _partial_path(path), checkpoint_key
         if checkpoint is not None:
             flow.resume_from(SavedStart(checkpoint, comm))
         elif seed is not None:
@@ -259,7 +280,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         rows[alpha] = row
         if fields and alpha == max(angles, key=abs):
             flow.write_fields(out / "fields" / f"alpha_{alpha:+.1f}.bp")
-        write_json(path, {"hash": digest, "row": row, "history": flow.history,
+        write_json(path, {"hash": digest, "key": key, "row": row, "history": flow.history,
                           "mesh": flow.mesh_info}, comm)
         if comm.rank == 0:  # the point is done: its checkpoint has served
             _partial_path(path).unlink(missing_ok=True)

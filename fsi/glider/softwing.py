@@ -162,7 +162,7 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
     """
     from fsi.glider.flow import GliderFlow
     from fsi.glider.geometry import GliderDomain, GliderModel, mesh_preset
-    from fsi.glider.polar import case_hash, load_point
+    from fsi.glider.polar import CONVERGED_KEY, case_hash, load_point
 
     path = None if cache is None else Path(cache) / f"roll_{volume_mL:05.1f}mL.json"
     if not compute and (path is None or not comm.bcast(path.exists() if comm.rank == 0
@@ -172,8 +172,9 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
     left = deformed_section(-volume_mL, run.solid_mesh, cache=sections, comm=comm)
     glider = soft_glider().scaled(SOFT_SCALE)
     case = run.case(speed_m_s, aoa_deg=[0.0], half=False)
-    digest = case_hash(glider, GliderDomain(), mesh_preset(case.preset), case, (right, left))
-    cached = None if path is None or force else load_point(path, digest, comm, retry)
+    inputs = (glider, GliderDomain(), mesh_preset(case.preset), case, (right, left))
+    digest, key = case_hash(*inputs), case_hash(*inputs, CONVERGED_KEY)
+    cached = None if path is None or force else load_point(path, digest, comm, retry, key)
     if cached is not None:
         log.info("roll +-%g mL: %s before (%s)", volume_mL,
                  "done" if cached["row"]["converged"] else "not converged", path.name)
@@ -185,7 +186,7 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
     flow.destroy()
     row = {"delta_inflation_mL": volume_mL, **{k: row[k] for k in ROLL_KEYS}}
     if path is not None:
-        write_json(path, {"hash": digest, "row": row}, comm)
+        write_json(path, {"hash": digest, "key": key, "row": row}, comm)
     return row
 
 
