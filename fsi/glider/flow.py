@@ -126,7 +126,7 @@ class GliderCase:
             the time so far), and a rerun goes on from there instead of from the angle's
             start (:func:`~fsi.glider.polar.run_glider_polar`); 0: never. Not while SST is
             still developing from uniform flow (its frozen steps and the floor's release).
-            Not part of the resume hash (it changes the path to the steady state).
+            Not part of the resume hash.
     """
 
     speed_m_s: float = 0.50

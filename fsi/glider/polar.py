@@ -57,9 +57,9 @@ ones give the same numbers."""
 PATH_ONLY = ("max_iterations", "cfl_max", "warm_start", "warm_cfl", "warm_turbulence",
              "retry_diverged")
 """Case fields that decide by which path and how far an angle's solve goes, not the steady
-state it converges to: a converged point is reused under other values of them (its
-``point_key``), a point that did not converge only under the same (its hash: it may converge
-under others)."""
+state it converges to: a converged point is reused under other values of them (its key,
+:data:`CONVERGED_KEY`), a point that did not converge only under the same (its hash: it may
+converge under others)."""
 
 CONVERGED_KEY = NOT_HASHED + PATH_ONLY
 """What the key of a converged point leaves out of the case."""
@@ -194,9 +194,9 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     the path-only fields (:data:`PATH_ONLY`: another CFL cap, step budget or start). An angle
     interrupted in its solve goes on from its last checkpoint (``case.checkpoint_every``;
     saved under the inputs that decide its flow, :data:`CHECKPOINT_KEY`), before any other
-    angle; its row then has
-    ``resumed_from_step``, and ``iterations`` (if no restart from uniform flow followed)
-    and ``wall_time_s`` include the steps and time before the checkpoint.
+    angle; its row then has ``resumed_from_step``, and ``iterations`` (if no restart from
+    uniform flow followed) and ``wall_time_s`` include the steps and time before the
+    checkpoint.
 
     Returns:
         the rows of all requested angles (with ``compute=False``: of those cached), sorted
