@@ -311,7 +311,10 @@ def _glider(args) -> int:
     case.__post_init__()
     glider.__post_init__()
     rows = run_glider_polar(case, args.out, glider, parts["domain"], force=args.force,
-                            retry=args.retry, start_dir=args.start_from)
+                            retry=args.retry, start_dir=args.start_from,
+                            compute=not args.status)
+    if args.status:
+        return 0
     return 0 if all(r["converged"] for r in rows) else 3
 
 
@@ -443,6 +446,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retry", action="store_true",
                    help="recompute the angles done before that did not converge (a resume "
                    "keeps them)")
+    p.add_argument("--status", action="store_true",
+                   help="compute nothing: show each angle's state in OUT for these options "
+                   "(done, not converged, in progress at its checkpoint, not computed)")
     p.add_argument("--case", help="case file (TOML, tables [glider_case], [glider], "
                    "[domain]); the resolved case is written to OUT/case.toml")
     p.add_argument("--out", required=True, help="results directory")

@@ -516,6 +516,11 @@ def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, mon
     monkeypatch.undo()
     partial = tmp_path / "cut" / "points" / "alpha_+04.000.partial.npz"
     assert partial.exists() and not partial.with_name("alpha_+04.000.json").exists()
+    status = subprocess.run([sys.executable, "-m", "fsi.cli", "glider", "polar", "--status",
+                             "--preset", "tiny", "--model", "laminar", "--aoa", "4",
+                             "--out", str(tmp_path / "cut")], capture_output=True, text=True)
+    assert status.returncode == 0, status.stderr
+    assert "in progress, checkpoint at pseudo step 10" in status.stdout + status.stderr
     lower_cap = replace(case, cfl_max=50.0)
     resumed = run_glider_polar(lower_cap, tmp_path / "cut", comm=MPI.COMM_SELF,
                                fields=False)[0]

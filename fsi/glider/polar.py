@@ -179,7 +179,8 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     ``sections``: optional (right, left) wing profiles [m] at the scaled glider's size (e.g.
     deformed soft wings); they replace ``glider.wing_section``. ``force`` recomputes every
     angle, ``retry`` those cached as not converged. ``compute=False`` computes and writes
-    nothing: it returns the cached points of the requested angles.
+    nothing: it returns the cached points of the requested angles and logs the state of each
+    (done, not converged, in progress at a checkpoint, not computed).
 
     With ``case.warm_start`` each new angle starts from the nearest converged one, cached or
     computed in this run (:func:`_next_angle`): from nothing the sweep goes out from 0 deg,
@@ -231,19 +232,26 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         if point is None:
             pending.append(alpha)
             continue
-        rows[alpha] = point["row"]
-        log.info("alpha %+.1f deg %s before (%s)", alpha,
-                 "done" if point["row"]["converged"] else "not converged", path.name)
+        row = rows[alpha] = point["row"]
+        log.info("alpha %+.1f deg %s before (%s): CL %.4f CD %.4f, %d steps, %.0f s", alpha,
+                 "done" if row["converged"] else "not converged", path.name, row["CL"],
+                 row["CD"], row["iterations"], row["wall_time_s"])
         # its start file is read only if an angle starts from it; a point cached without one
         # (not converged, or cached before start files existed) starts nothing
         start = _start_path(path)
         if case.warm_start and comm.bcast(start.exists() if comm.rank == 0 else None, root=0):
             starts[alpha] = start
+    partial = {} if force else _checkpoints(out, pending, checkpoint_key, comm)
     if not compute:
         for alpha in pending:
-            log.info("alpha %+.1f deg not computed yet", alpha)
+            meta = None
+            if alpha in partial and comm.rank == 0:
+                with np.load(partial[alpha]) as data:
+                    meta = {k: data[f"meta_{k}"].item() for k in ("step", "wall_time_s")}
+            log.info("alpha %+.1f deg not computed yet%s", alpha, "" if alpha not in partial
+                     else f": in progress, checkpoint at pseudo step {meta['step']:.0f} after "
+                     f"{meta['wall_time_s']:.0f} s" if meta else "")
         pending = []
-    partial = {} if force else _checkpoints(out, pending, checkpoint_key, comm)
     seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
         first = [a for a in pending if a in partial] or [a for a in pending if a in seeds]
