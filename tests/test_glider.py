@@ -496,7 +496,7 @@ def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, mon
     """A polar stopped in the middle of an angle (after pseudo step 12, checkpoints every 5)
     goes on at the rerun from the checkpoint of step 10, also under another CFL cap (the
     checkpoint belongs to the flow's inputs, not to the solver's path), and reaches the flow
-    of the uninterrupted run (1e-4); the row counts the steps and time before the stop, and
+    of the uninterrupted run (1e-7); the row counts the steps and time before the stop, and
     the checkpoint is removed once the angle is done (measured: 10 + 15 steps against 25,
     C_L to 2e-10; both converged by the residual)."""
     case = _tiny_case(aoa_deg=[4.0], checkpoint_every=5)
