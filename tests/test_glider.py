@@ -488,11 +488,8 @@ def test_a_converged_angle_is_kept_under_another_cfl_cap_one_that_did_not_is_not
     assert sst["iterations"] <= 2 and not sst["converged"]
 
 
-class _Stopped(Exception):
-    """The run stopped from outside (a session's end, a killed job)."""
-
-
-def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, monkeypatch):
+def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, monkeypatch,
+                                                                    stop_glider_after):
     """A polar stopped in the middle of an angle (after pseudo step 12, checkpoints every 5)
     goes on at the rerun from the checkpoint of step 10, also under another CFL cap (the
     checkpoint belongs to the flow's inputs, not to the solver's path), and reaches the flow
@@ -503,15 +500,8 @@ def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, mon
     whole = run_glider_polar(case, tmp_path / "whole", comm=MPI.COMM_SELF, fields=False)[0]
     assert whole["converged"] and whole["iterations"] > 15
     assert not (tmp_path / "whole" / "points" / "alpha_+04.000.partial.npz").exists()
-    take_step = GliderFlow._after_step
-
-    def stop_after_12(self, it, cfl):
-        take_step(self, it, cfl)
-        if self.steps_taken == 12:
-            raise _Stopped
-
-    monkeypatch.setattr(GliderFlow, "_after_step", stop_after_12)
-    with pytest.raises(_Stopped):
+    stopped = stop_glider_after(12)
+    with pytest.raises(stopped):
         run_glider_polar(case, tmp_path / "cut", comm=MPI.COMM_SELF, fields=False)
     monkeypatch.undo()
     partial = tmp_path / "cut" / "points" / "alpha_+04.000.partial.npz"

@@ -154,7 +154,8 @@ def test_glider_serial_and_parallel_agree():
 
 
 @pytest.mark.mpi
-def test_a_checkpoint_saved_on_all_ranks_resumes_on_one(tmp_path, monkeypatch):
+def test_a_checkpoint_saved_on_all_ranks_resumes_on_one(tmp_path, monkeypatch,
+                                                        stop_glider_after):
     """A tiny laminar polar (4 deg, checkpoints every 5 steps) stopped after pseudo step 12 on
     all ranks goes on from its step-10 checkpoint (nodes in the mesh input's numbering, not
     the partition's) on one rank, to the flow of an uninterrupted one-rank run (1e-6; both
@@ -162,7 +163,7 @@ def test_a_checkpoint_saved_on_all_ranks_resumes_on_one(tmp_path, monkeypatch):
     import shutil
     from pathlib import Path
 
-    from fsi.glider.flow import GliderCase, GliderFlow
+    from fsi.glider.flow import GliderCase
     from fsi.glider.polar import run_glider_polar
 
     world = MPI.COMM_WORLD
@@ -170,18 +171,8 @@ def test_a_checkpoint_saved_on_all_ranks_resumes_on_one(tmp_path, monkeypatch):
     case = GliderCase(preset="tiny", model="laminar", max_iterations=60, aoa_deg=[4.0],
                       checkpoint_every=5)
 
-    class Stopped(Exception):
-        pass
-
-    take_step = GliderFlow._after_step
-
-    def stop_after_12(self, it, cfl):
-        take_step(self, it, cfl)
-        if self.steps_taken == 12:
-            raise Stopped
-
-    monkeypatch.setattr(GliderFlow, "_after_step", stop_after_12)
-    with pytest.raises(Stopped):
+    stopped = stop_glider_after(12)
+    with pytest.raises(stopped):
         run_glider_polar(case, shared, comm=world, fields=False)
     monkeypatch.undo()
     world.barrier()

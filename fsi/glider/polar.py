@@ -99,18 +99,22 @@ def _partial_path(point: Path) -> Path:
 
 
 def _checkpoints(out: Path, angles, key: str, comm) -> dict:
-    """The checkpoints in ``out`` of ``angles`` saved under ``key``: angle -> file."""
+    """The checkpoints in ``out`` of ``angles`` saved under ``key``.
+
+    Returns angle -> (file, its pseudo step, the time spent up to it [s]).
+    """
     found = None
     if comm.rank == 0:
         found = {}
         for a in angles:
             path = _partial_path(_point_path(out, a))
             if path.exists():
-                with np.load(path) as data:  # lazy: the key alone is read
+                with np.load(path) as data:  # lazy: only these entries are read
                     same = "meta_key" in data.files and data["meta_key"].item() == key
-                if same:
-                    found[a] = path
-                else:
+                    if same:
+                        found[a] = (path, int(data["meta_step"]),
+                                    float(data["meta_wall_time_s"]))
+                if not same:
                     log.info("alpha %+.1f deg: %s is of other inputs, not used", a, path.name)
     return comm.bcast(found, root=0)
 
@@ -244,13 +248,9 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     partial = {} if force else _checkpoints(out, pending, checkpoint_key, comm)
     if not compute:
         for alpha in pending:
-            meta = None
-            if alpha in partial and comm.rank == 0:
-                with np.load(partial[alpha]) as data:
-                    meta = {k: data[f"meta_{k}"].item() for k in ("step", "wall_time_s")}
-            log.info("alpha %+.1f deg not computed yet%s", alpha, "" if alpha not in partial
-                     else f": in progress, checkpoint at pseudo step {meta['step']:.0f} after "
-                     f"{meta['wall_time_s']:.0f} s" if meta else "")
+            at = partial.get(alpha)
+            log.info("alpha %+.1f deg not computed yet%s", alpha, "" if at is None else
+                     f": in progress, checkpoint at pseudo step {at[1]} after {at[2]:.0f} s")
         pending = []
     seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
@@ -259,7 +259,8 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             alpha, source = min(first, key=lambda a: (abs(a), a)), None
         else:
             alpha, source = _next_angle(pending, starts if case.warm_start else {})
-        checkpoint, seed = partial.get(alpha), seeds.get(alpha)
+        checkpoint = partial[alpha][0] if alpha in partial else None
+        seed = seeds.get(alpha) if checkpoint is None else None  # a checkpoint goes further
         pending.remove(alpha)
         log.info("angle %d of %d to compute: alpha %+.1f deg%s", i, i + len(pending), alpha,
                  f" from its checkpoint {checkpoint}" if checkpoint is not None else
@@ -276,7 +277,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             start = starts[source]
             flow.start_from(SavedStart(start, comm) if isinstance(start, Path) else start)
         row = flow.solve_with_restarts()
-        if seed is not None and checkpoint is None:
+        if seed is not None:
             row["start_file"] = str(seed)
         if flow.resumed is not None:
             step, spent = flow.resumed
