@@ -1,8 +1,9 @@
 """Benchmarks (`make bench`): wall times and iteration counts.
 
 solid_ramp: the 0 -> 51.2 kPa inflation of the soft wing on the default 2D mesh, one core
-(target: under 20 s). The first run compiles the forms (JIT, cached afterwards) and is reported
-separately; the median is over the repeats that follow.
+(target: under 20 s), with the secant predictor of the load steps and without it, alternating.
+The first run compiles the forms (JIT, cached afterwards) and is reported separately; the
+medians are over the repeats that follow.
 naca0012: SST, Re 6e6, alpha = 10 deg from a cold start to CL converged (changing less than
 1e-4 over 10 iterations), on the TMR mesh (`fsi.fluid.polar.tmr_naca0012`: 340 cells per
 side, the one that meets the accuracy targets; target: under 10 minutes on 2 cores).
@@ -32,21 +33,34 @@ from fsi.solid.wing import SoftWingSolid, WingSolidOptions
 
 
 def solid_ramp(repeats: int, mesh: str) -> dict:
-    runs = []
-    for _ in range(repeats + 1):
+    """The ramp with the secant predictor (the default) and without, the two alternating."""
+    from fsi.solid.solver import SolverSettings
+
+    def run(predictor):
         t0 = time.perf_counter()
-        wing = SoftWingSolid(options=WingSolidOptions(mesh=mesh))
+        wing = SoftWingSolid(options=WingSolidOptions(mesh=mesh),
+                             settings=SolverSettings(predictor=predictor))
         t_setup = time.perf_counter() - t0
         r = wing.inflate(51.2e3)
-        runs.append({"setup_s": t_setup, "solve_s": r.wall_time_s,
-                     "total_s": time.perf_counter() - t0, "converged": r.converged,
-                     "load_steps": len(r.steps),
-                     "newton_iterations": sum(s.newton_iterations for s in r.steps)})
-    warm = runs[1:]
+        return wing, {"setup_s": t_setup, "solve_s": r.wall_time_s,
+                      "total_s": time.perf_counter() - t0, "converged": r.converged,
+                      "load_steps": len(r.steps),
+                      "newton_iterations": sum(s.newton_iterations for s in r.steps)}
+
+    wing, first = run("secant")
+    runs = {"secant": [], "none": []}
+    for _ in range(repeats):
+        for predictor, out in runs.items():
+            out.append(run(predictor)[1])
+    med = {p: {"median_total_s": statistics.median(r["total_s"] for r in out),
+               "median_solve_s": statistics.median(r["solve_s"] for r in out),
+               "load_steps": out[0]["load_steps"],
+               "newton_iterations": out[0]["newton_iterations"]} for p, out in runs.items()}
     return {"mesh": mesh, "num_dofs": wing.solid.num_dofs, "num_cells": wing.num_cells,
-            "first_run_with_jit": runs[0], "runs": warm,
-            "median_total_s": statistics.median(r["total_s"] for r in warm),
-            "median_solve_s": statistics.median(r["solve_s"] for r in warm),
+            "first_run_with_jit": first, "runs": runs["secant"], "runs_without_predictor":
+            runs["none"], **med["secant"], "without_predictor": med["none"],
+            "solve_ratio_without_to_with": (med["none"]["median_solve_s"]
+                                            / med["secant"]["median_solve_s"]),
             "target_s": 20.0}
 
 
@@ -172,8 +186,11 @@ def main() -> None:
         s = res["solid_ramp"]
         print(f"solid_ramp (default mesh, {s['num_dofs']} dofs, {s['num_cells']} cells): "
               f"median {s['median_total_s']:.2f} s total, {s['median_solve_s']:.2f} s solve, "
-              f"{s['runs'][0]['load_steps']} load steps, "
-              f"{s['runs'][0]['newton_iterations']} Newton iterations (target < 20 s)")
+              f"{s['load_steps']} load steps, {s['newton_iterations']} Newton iterations "
+              f"(target < 20 s); without the secant predictor "
+              f"{s['without_predictor']['median_solve_s']:.2f} s solve, "
+              f"{s['without_predictor']['newton_iterations']} Newton iterations "
+              f"({s['solve_ratio_without_to_with']:.2f}x)")
         for name, f in res["fsi1"].items():
             print(f"fsi1 {name} ({f['fluid_dofs']} + {f['solid_dofs']} dofs): "
                   f"{f['coupling_iterations']} coupling iterations, median "

@@ -143,3 +143,26 @@ def test_inflating_to_the_current_pressure_is_a_converged_no_op():
     result = wing.inflate(0.0)
     assert result.converged and result.steps == [] and result.reached_pressure_Pa == 0.0
     assert max(abs(v) for v in wing.te_displacement()) == 0.0
+
+
+def test_secant_predictor_reaches_the_same_state_in_fewer_newton_iterations():
+    """Newton started on the secant through the last two load steps lands on the same
+    equilibrium as Newton started at the last step (to Newton's tolerance) in fewer iterations
+    (measured on the coarse mesh, 0 -> 51.2 kPa: 27 against 38). With 6 iterations a step the
+    ramp fails after predicted steps twice: each failure goes back to the converged state."""
+    from fsi.solid.solver import SolverSettings
+
+    def ramp(**kw):
+        wing = SoftWingSolid(options=WingSolidOptions(mesh="coarse"),
+                             settings=SolverSettings(**kw), comm=MPI.COMM_SELF)
+        r = wing.inflate(51.2e3)
+        assert r.converged
+        return wing, sum(s.newton_iterations for s in r.steps), wing.te_displacement()
+
+    _, its_none, te_none = ramp(predictor="none")
+    _, its_secant, te_secant = ramp(predictor="secant")
+    assert its_secant <= 0.8 * its_none
+    assert np.allclose(te_secant, te_none, rtol=0, atol=1e-11)  # |te| 0.033 m; 2e-14 m apart
+    wing, _, te_tight = ramp(predictor="secant", newton_max_it=6, load_steps=8, max_cutbacks=2)
+    assert np.allclose(te_tight, te_none, rtol=0, atol=1e-10)  # measured 1.1e-11 m
+    assert wing.solid.newton() <= 1

@@ -64,6 +64,8 @@ class SolverSettings:
         newton_stol: relative step tolerance of Newton.
         newton_max_it: Newton iterations per load step, >= 1.
         load_steps: initial number of load steps of a continuation, >= 1.
+        predictor: Newton's start in a continuation step: "secant" (extrapolated from the
+            last two converged steps) or "none" (the last converged state).
         max_cutbacks: step halvings allowed before a continuation gives up, >= 0.
         atol_factor: absolute Newton tolerance as a fraction of the largest initial residual
             seen (a state already converged to round-off is accepted as is), (0, 1). Coupled
@@ -78,6 +80,7 @@ class SolverSettings:
     newton_stol: float = 1e-10
     newton_max_it: int = 20
     load_steps: int = 4
+    predictor: str = "secant"
     max_cutbacks: int = 10
     atol_factor: float = 1e-9
 
@@ -95,6 +98,8 @@ class SolverSettings:
             raise ParameterError("newton_max_it", self.newton_max_it, "[1, inf)")
         if self.load_steps < 1:
             raise ParameterError("load_steps", self.load_steps, "[1, inf)")
+        if self.predictor not in ("secant", "none"):
+            raise ParameterError("predictor", self.predictor, "secant|none")
         if self.max_cutbacks < 0:
             raise ParameterError("max_cutbacks", self.max_cutbacks, "[0, inf)")
         if not 0 < self.atol_factor < 1:
@@ -372,17 +377,29 @@ class HyperelasticSolid:
         Steps start at 1/steps, grow by 1.5 after an easy step, halve after a failure. After
         ``max_cutbacks`` halvings the last converged state is kept and :class:`ContinuationError`
         says where it stopped.
+
+        With ``settings.predictor == "secant"`` Newton starts each step after the first from
+        the line through the last two converged states,
+
+            w_0(s) = w(s_k) + (s - s_k) / (s_k - s_{k-1}) (w(s_k) - w(s_{k-1})),
+
+        instead of from w(s_k); a failed step goes back to w(s_k) before it is cut.
         """
         s = self.settings
         ds = 1.0 / (steps or s.load_steps)
         min_ds = ds / 2**s.max_cutbacks
         done, records = 0.0, []
+        w = self.w.x.array
+        w_done, w_before, before = w.copy(), None, None
         while done < 1.0 - 1e-12:
             trial = min(1.0, done + ds)
             set_load(trial)
+            if s.predictor == "secant" and w_before is not None:
+                w[:] = w_done + (trial - done) / (done - before) * (w_done - w_before)
             try:
                 its = self.newton()
             except ConvergenceError as exc:
+                w[:] = w_done
                 ds /= 2
                 log.info("  %s %.4f: %s; cutting the step back to %.4g", label, trial, exc, ds)
                 if ds < min_ds:
@@ -391,6 +408,8 @@ class HyperelasticSolid:
                         f"{label} continuation stopped at {done:.6g} of 1 after "
                         f"{s.max_cutbacks} cut-backs", done, records) from exc
                 continue
+            w_before, before = w_done, done
+            w_done = w.copy()
             done = trial
             records.append(StepRecord(done, its))
             log.info("  %s %.4f converged in %d Newton iterations", label, done, its)

@@ -218,6 +218,8 @@ def _solid_case(study: PaperStudy, comm) -> Case:
 
     inputs = {"parts": {k: dataclasses.asdict(v) for k, v in parts.items()},
               "pressures_Pa": pressures}
+    # Newton's start changes its path, not the equilibrium it converges to
+    del inputs["parts"]["solver"]["predictor"]
     return Case("solid", "solid", inputs, run, _estimate(study, "solid"))
 
 
