@@ -515,6 +515,7 @@ def test_an_angle_stopped_in_its_solve_goes_on_from_its_checkpoint(tmp_path, mon
     resumed = run_glider_polar(lower_cap, tmp_path / "cut", comm=MPI.COMM_SELF,
                                fields=False)[0]
     assert resumed["converged"] and resumed["resumed_from_step"] == 10
+    assert math.isnan(resumed["start_alpha_deg"]) and math.isnan(whole["start_alpha_deg"])
     assert abs(resumed["iterations"] - whole["iterations"]) <= 2
     assert not partial.exists()
     for key in ("CL", "CD", "CM_pitch"):
@@ -564,6 +565,41 @@ def test_a_diverged_angle_is_restarted_from_uniform_flow_then_with_step_rejectio
     assert row["warm_start_diverged_from_deg"] == 0.0
     assert row["wall_time_s"] == pytest.approx(flow.setup_time_s + 60.0)
     assert flow.flow.settings.reject_rise == 0.0  # the flow's own settings are kept
+
+
+def test_a_checkpoint_taken_after_a_restart_resumes_in_that_restart(tmp_path, monkeypatch):
+    """A checkpoint saved in the restart from uniform flow of an angle whose warm start (from
+    0 deg) diverged: the resumed flow goes on in that attempt (no second restart from uniform
+    flow; a divergence goes to the one with step rejection), its row names the restarts and
+    the diverged warm start, and ``iterations`` adds the attempt's 7 steps before the
+    checkpoint only if that attempt converges."""
+    from fsi.glider.flow import REJECTING, UNIFORM, SavedStart
+
+    case = _tiny_case(checkpoint_every=1)
+    model = GliderModel(GliderGeometry(), 2.0)
+    first = GliderFlow(model, case, MPI.COMM_SELF)
+    first.checkpoint, first.checkpoint_key = tmp_path / "alpha.partial.npz", "k"
+    first.restarts, first.warm_start_failed_from = [UNIFORM], 0.0
+    first.steps_taken, first.attempt_steps = 18, 6  # 12 of the warm start, 6 from uniform
+    first._after_step(1, 20.0)
+    seen = []
+
+    def solve(self, diverging):
+        seen.append((self.started_from, self.flow.settings.reject_rise))
+        its = -1 if len(seen) <= diverging else 5
+        return {"iterations": its, "converged": its > 0,
+                "wall_time_s": self.setup_time_s + 1.0}
+
+    for diverging, restarts, iterations in ((0, [UNIFORM], 12), (1, [UNIFORM, REJECTING], 5)):
+        seen.clear()
+        monkeypatch.setattr(GliderFlow, "solve", lambda self, d=diverging: solve(self, d))
+        flow = GliderFlow(model, case, MPI.COMM_SELF)
+        flow.resume_from(SavedStart(first.checkpoint, MPI.COMM_SELF))
+        assert flow.steps_taken == 19 and flow.flow.settings.cfl_initial == 20.0
+        row = flow.solve_with_restarts()
+        assert seen == [(None, 0.0), (None, REJECT_RISE)][:diverging + 1]
+        assert row["restarts"] == restarts and row["warm_start_diverged_from_deg"] == 0.0
+        assert row["iterations"] == iterations
 
 
 def test_a_stalled_angle_goes_on_from_its_last_state_to_the_same_flow():

@@ -188,6 +188,9 @@ REJECT_RISE = 10.0
 """The last restart of a diverged angle rejects pseudo steps whose residual rose above this
 factor of the lowest (:meth:`GliderFlow.solve_with_restarts`)."""
 
+UNIFORM, REJECTING = "uniform flow", "uniform flow with step rejection"
+"""The restarts of a diverged angle, as its row's ``restarts`` names them."""
+
 
 def resolved_scale(case: GliderCase) -> float:
     """The case's length scale factor (auto: the laboratory glider's Re at the case's speed)."""
@@ -302,6 +305,11 @@ class GliderFlow:
         self._created = t0
         self.steps_taken = 0  # pseudo steps of this angle over all attempts (and a checkpoint's)
         self.resumed = None  # (step, wall time [s]) of the checkpoint this flow went on from
+        # the attempts of solve_with_restarts made so far (a checkpoint carries them over)
+        self.restarts: list[str] = []
+        self.warm_start_failed_from: float | None = None
+        self.attempt_steps = 0  # pseudo steps of the current attempt (a checkpoint's too)
+        self.carried_steps = 0  # of those, made before the checkpoint this flow resumed from
 
     @property
     def num_cells(self) -> int:
@@ -404,12 +412,22 @@ class GliderFlow:
         """
         meta = saved.meta
         self.start_from(saved)
+        if "start_alpha_deg" in meta:  # where the solve began, which attempt it is in
+            self.started_from = None if math.isnan(meta["start_alpha_deg"]) else \
+                meta["start_alpha_deg"]
+            self.restarts = [r for r in meta["restarts"].split("|") if r]
+            failed = meta["warm_start_diverged_from_deg"]
+            self.warm_start_failed_from = None if math.isnan(failed) else failed
+        # a checkpoint from before these were stored is taken as one of the first attempt
+        self.attempt_steps = self.carried_steps = int(meta.get("attempt_step", meta["step"]))
         # the case's cap, unless the checkpoint's solve had lowered it (a stalled solve's
         # continuation): then that one, if lower still
         cap = self.case.cfl_max if meta["cfl_max"] >= meta["case_cfl_max"] else \
             min(meta["cfl_max"], self.case.cfl_max)
+        rejecting = bool(self.restarts) and self.restarts[-1] == REJECTING
         self.flow.settings = replace(self._cold_settings, cfl_max=cap,
-                                     cfl_initial=min(meta["cfl"], cap))
+                                     cfl_initial=min(meta["cfl"], cap),
+                                     reject_rise=REJECT_RISE if rejecting else 0.0)
         self.steps_taken = int(meta["step"])
         self.resumed = (self.steps_taken, meta["wall_time_s"])
         log.info("alpha %+.1f deg resumes at pseudo step %d (CFL %g, cap %g) after %.0f s",
@@ -420,10 +438,13 @@ class GliderFlow:
         """Count the pseudo step; every ``case.checkpoint_every``-th, save the flow.
 
         The file holds ``checkpoint_key`` (which inputs it is a state of), the step count,
-        the CFL number of the next step, the cap in force and the case's cap, and the time
-        spent on the angle so far.
+        the CFL number of the next step, the cap in force and the case's cap, the time
+        spent on the angle so far, and where its solve came from: the start angle of the
+        attempt (NaN: uniform flow), the attempts of :meth:`solve_with_restarts` made so far
+        and the warm start that diverged before them.
         """
         self.steps_taken += 1
+        self.attempt_steps += 1
         every = self.case.checkpoint_every
         turbulence = self.flow.turbulence
         if self.checkpoint is None or every == 0 or self.steps_taken % every or (
@@ -432,7 +453,10 @@ class GliderFlow:
         spent = time.perf_counter() - self._created + (self.resumed[1] if self.resumed else 0.0)
         save_start(self, self.checkpoint, key=self.checkpoint_key, step=self.steps_taken,
                    cfl=cfl, cfl_max=self.flow.settings.cfl_max, case_cfl_max=self.case.cfl_max,
-                   wall_time_s=spent)
+                   wall_time_s=spent, attempt_step=self.attempt_steps,
+                   start_alpha_deg=_nan_if_none(self.started_from),
+                   restarts="|".join(self.restarts),
+                   warm_start_diverged_from_deg=_nan_if_none(self.warm_start_failed_from))
         log.info("alpha %+.1f deg: checkpoint at pseudo step %d (%s)", self.model.alpha_deg,
                  self.steps_taken, self.checkpoint.name)
 
@@ -541,15 +565,20 @@ class GliderFlow:
         result cached from before step 3 or the continuation existed is still the result of
         this method. The row's ``wall_time_s`` counts every attempt; ``iterations`` counts
         the steps of a stalled attempt and its continuation together;
-        ``warm_start_diverged_from_deg`` and ``restarts`` say which attempts were made.
+        ``warm_start_diverged_from_deg`` and ``restarts`` say which attempts were made. A flow
+        resumed from a checkpoint (:meth:`resume_from`) goes on in the attempt the checkpoint
+        was taken in, whose steps before it ``iterations`` includes.
         """
         row = self.solve()
         solving = row["wall_time_s"] - self.setup_time_s
-        failed_from, restarts = self.started_from, []
+        restarts = self.restarts  # after a checkpoint: the attempts made before it
+        if not restarts:
+            self.warm_start_failed_from = self.started_from
+        failed_from = self.warm_start_failed_from
         plain = self._cold_settings  # the restarts are from uniform flow: CFL from 2
-        attempts = [("uniform flow with step rejection", REJECT_RISE)]
-        if failed_from is not None:
-            attempts.insert(0, ("uniform flow", 0.0))
+        attempts = [(UNIFORM, 0.0)] if failed_from is not None else []
+        attempts = [(a, rise) for a, rise in attempts + [(REJECTING, REJECT_RISE)]
+                    if a not in restarts]
         for attempt, reject_rise in attempts:
             if row["iterations"] >= 0:
                 break
@@ -557,9 +586,15 @@ class GliderFlow:
                         attempt)
             self.restart_from_freestream()
             self.flow.settings = replace(plain, reject_rise=reject_rise)
+            restarts.append(attempt)  # before the solve: its checkpoints carry it
+            self.attempt_steps = self.carried_steps = 0
             row = self.solve()
             solving += row["wall_time_s"] - self.setup_time_s
-            restarts.append(attempt)
+        if row["iterations"] > 0:  # the steps of its attempt before a checkpoint
+            row["iterations"] += self.carried_steps
+        restarts = list(restarts)
+        self.restarts, self.warm_start_failed_from = [], None  # this solve is done
+        self.attempt_steps = self.carried_steps = 0
         if "continued" in row:  # only the last attempt can have stalled: it did not diverge
             restarts.append(row.pop("continued"))
         self.flow.settings = plain
@@ -729,6 +764,10 @@ class SavedStart:
         u.x.array[:] = self._u.x.array
         p.x.array[:] = self._p.x.array
         return self.alpha_deg, self.moment_ref, u, p, self._turb
+
+
+def _nan_if_none(value: float | None) -> float:
+    return float("nan") if value is None else float(value)
 
 
 def peak_memory_mb(comm) -> float:

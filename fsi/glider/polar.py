@@ -199,9 +199,10 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     the path-only fields (:data:`PATH_ONLY`: another CFL cap, step budget or start). An angle
     interrupted in its solve goes on from its last checkpoint (``case.checkpoint_every``;
     saved under the inputs that decide its flow, :data:`CHECKPOINT_KEY`), before any other
-    angle; its row then has ``resumed_from_step``, and ``iterations`` (if no restart from
-    uniform flow followed) and ``wall_time_s`` include the steps and time before the
-    checkpoint.
+    angle, in the attempt of :meth:`GliderFlow.solve_with_restarts` it was taken in; its row
+    then has ``resumed_from_step`` (the steps of all attempts before the checkpoint),
+    ``iterations`` includes that attempt's steps before it (unless a later attempt
+    converged) and ``wall_time_s`` the time before it.
 
     Returns:
         the rows of all requested angles (with ``compute=False``: of those cached), sorted
@@ -283,9 +284,6 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             step, spent = flow.resumed
             row["resumed_from_step"] = step
             row["wall_time_s"] += spent
-            if row["iterations"] > 0 and not any(r.startswith("uniform flow")
-                                                 for r in row.get("restarts", [])):
-                row["iterations"] += step
         rows[alpha] = row
         if fields and alpha == max(angles, key=abs):
             flow.write_fields(out / "fields" / f"alpha_{alpha:+.1f}.bp")
