@@ -142,6 +142,52 @@ def test_step_rejection_on_every_rise_still_reaches_the_steady_state():
         assert results[1.0001][key] == pytest.approx(results[0.0][key], rel=1e-3), key
 
 
+def test_a_step_whose_linear_solve_failed_is_rejected_and_retaken(monkeypatch):
+    """With step rejection, a pseudo step whose linear solve fails (here: made to fail once,
+    at step 8, as GMRES fails at a large CFL number) is undone and taken again at a quarter
+    of its CFL number, and the solve reaches the plain one's CL and CD; without rejection the
+    failure stops the solve."""
+    import dataclasses
+
+    from mpi4py import MPI
+
+    from fsi.errors import ConvergenceError
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.ns import IncompressibleFlow
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     model="laminar", aoa_deg=[4.0])
+    opts = AirfoilMesh(farfield_chords=20, surface_cells=60)
+    plain = SectionFlow(case, opts, MPI.COMM_SELF)
+    plain.set_alpha(4.0)
+    assert plain.converge().converged
+    update, calls = IncompressibleFlow._newton_update, []
+
+    def failing_once(self, *args, **kw):
+        calls.append(float(self._inv_cfl.value))
+        if len(calls) == 8:
+            raise ConvergenceError("flow: linear solve failed (KSP reason -3)")
+        return update(self, *args, **kw)
+
+    monkeypatch.setattr(IncompressibleFlow, "_newton_update", failing_once)
+    for rise in (0.0, 10.0):
+        calls.clear()
+        flow = SectionFlow(case, opts, MPI.COMM_SELF)
+        flow.flow.settings = dataclasses.replace(flow.flow.settings, reject_rise=rise)
+        flow.set_alpha(4.0)
+        if not rise:
+            with pytest.raises(ConvergenceError, match="at pseudo step 8"):
+                flow.converge()
+            continue
+        report = flow.converge()
+        assert report.converged
+        assert 1.0 / calls[8] == pytest.approx(0.25 / calls[7])  # retaken at a quarter
+        for key in ("CL", "CD"):
+            assert flow.coefficients()[key] == pytest.approx(plain.coefficients()[key],
+                                                             rel=1e-3), key
+
+
 def test_a_stalled_section_solve_goes_on_to_the_same_flow():
     """A steady solve cut short (half the pseudo steps the plain one needs) goes on from
     where it stopped with the CFL cap lowered by STALL_CFL_FACTOR and reaches the plain

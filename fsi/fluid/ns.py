@@ -92,7 +92,9 @@ class FlowSettings:
             ``MAX_REJECTIONS`` per solve, each counted against ``steady_max_it``. The history
             (and so the monitor's window) holds each state once, and the monitor does not
             count as converged until the CFL number is back at that of the rejected step
-            (small steps change the monitored values little).
+            (small steps change the monitored values little). A step whose linear solve
+            failed (GMRES out of iterations at a large CFL number, a singular factor) or
+            whose turbulence update was not finite is rejected the same way.
         steady_rtol: steady convergence when the residual fell by this factor.
         steady_atol: or when its norm is below this.
         steady_max_it: pseudo time steps of a steady solve.
@@ -895,7 +897,15 @@ class IncompressibleFlow:
                     self.turbulence.step(self, cfl)
             except ConvergenceError as exc:
                 self.restore(saved)
-                raise ConvergenceError(f"{exc} at pseudo step {it}") from exc
+                if not (s.reject_rise and rejected < MAX_REJECTIONS and cfl > s.cfl_initial):
+                    raise ConvergenceError(f"{exc} at pseudo step {it}") from exc
+                rejected += 1
+                history.pop()  # this state again, at the next step
+                monitor_from_cfl, cfl = cfl, max(cfl / 4.0, s.cfl_initial)
+                lagged = s.jacobian_lag
+                log.info("flow pseudo step %d rejected: %s; again with CFL %.3g (was %.3g)",
+                         it, exc, cfl, monitor_from_cfl)
+                continue
             cfl = min(cfl * s.cfl_growth, s.cfl_max)
             if after_step is not None:
                 after_step(it, cfl)
