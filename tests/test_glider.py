@@ -574,14 +574,18 @@ def test_a_checkpoint_taken_after_a_restart_resumes_in_that_restart(tmp_path, mo
     the diverged warm start, and ``iterations`` adds the attempt's 7 steps before the
     checkpoint only if that attempt converges."""
     from fsi.glider.flow import REJECTING, UNIFORM, SavedStart
+    from fsi.glider.polar import _checkpoints, _partial_path, _point_path
 
     case = _tiny_case(checkpoint_every=1)
     model = GliderModel(GliderGeometry(), 2.0)
     first = GliderFlow(model, case, MPI.COMM_SELF)
-    first.checkpoint, first.checkpoint_key = tmp_path / "alpha.partial.npz", "k"
+    first.checkpoint, first.checkpoint_key = _partial_path(_point_path(tmp_path, 2.0)), "k"
+    first.checkpoint.parent.mkdir()
     first.restarts, first.warm_start_failed_from = [UNIFORM], 0.0
     first.steps_taken, first.attempt_steps = 18, 6  # 12 of the warm start, 6 from uniform
     first._after_step(1, 20.0)
+    _, step, _, restarts = _checkpoints(tmp_path, [2.0], "k", MPI.COMM_SELF)[2.0]
+    assert (step, restarts) == (19, UNIFORM)  # what --status shows
     seen = []
 
     def solve(self, diverging):

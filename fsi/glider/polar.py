@@ -101,7 +101,8 @@ def _partial_path(point: Path) -> Path:
 def _checkpoints(out: Path, angles, key: str, comm) -> dict:
     """The checkpoints in ``out`` of ``angles`` saved under ``key``.
 
-    Returns angle -> (file, its pseudo step, the time spent up to it [s]).
+    Returns angle -> (file, its pseudo step, the time spent up to it [s], the restarts of
+    :meth:`GliderFlow.solve_with_restarts` made before it, "|"-separated).
     """
     found = None
     if comm.rank == 0:
@@ -112,8 +113,10 @@ def _checkpoints(out: Path, angles, key: str, comm) -> dict:
                 with np.load(path) as data:  # lazy: only these entries are read
                     same = "meta_key" in data.files and data["meta_key"].item() == key
                     if same:
+                        restarts = data["meta_restarts"].item() \
+                            if "meta_restarts" in data.files else ""
                         found[a] = (path, int(data["meta_step"]),
-                                    float(data["meta_wall_time_s"]))
+                                    float(data["meta_wall_time_s"]), restarts)
                 if not same:
                     log.info("alpha %+.1f deg: %s is of other inputs, not used", a, path.name)
     return comm.bcast(found, root=0)
@@ -251,7 +254,8 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         for alpha in pending:
             at = partial.get(alpha)
             log.info("alpha %+.1f deg not computed yet%s", alpha, "" if at is None else
-                     f": in progress, checkpoint at pseudo step {at[1]} after {at[2]:.0f} s")
+                     f": in progress, checkpoint at pseudo step {at[1]} after {at[2]:.0f} s"
+                     + (f" (in the restart from {at[3].split('|')[-1]})" if at[3] else ""))
         pending = []
     seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
