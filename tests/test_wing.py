@@ -79,6 +79,10 @@ def test_cli_contract_and_errors(tmp_path):
     bad = subprocess.run(cmd + ["--case", str(case), "--out", str(tmp_path)],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "solid.presure_Pa" in bad.stderr
+    case.write_text('[solver]\npredictor = "tangent"\n')
+    bad = subprocess.run(cmd + ["--case", str(case), "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "solver.predictor" in bad.stderr and "secant|none" in bad.stderr
 
 
 def test_resolved_case_reruns_identically(tmp_path):
