@@ -12,6 +12,24 @@ SMALL = ["--profile", "naca0012", "--chord", "1", "--reynolds", "1000", "--nu", 
          "--model", "laminar", "--farfield", "20", "--surface-cells", "60"]
 
 
+def _re1000_section(**settings):
+    """The laminar NACA 0012 at Re 1000 and 4 deg on the small O-mesh of ``SMALL`` (one
+    rank), its flow settings replaced by ``settings``, not yet solved."""
+    import dataclasses
+
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     model="laminar", aoa_deg=[4.0])
+    flow = SectionFlow(case, AirfoilMesh(farfield_chords=20, surface_cells=60), MPI.COMM_SELF)
+    flow.flow.settings = dataclasses.replace(flow.flow.settings, **settings)
+    flow.set_alpha(4.0)
+    return flow
+
+
 def test_laminar_polar_contract(tmp_path):
     """NACA 0012 at Re 1000: CL(0) = 0 (symmetry), CL(4 deg) > 0, drag mostly viscous; the
     reversed-flow fractions of the two surfaces."""
@@ -88,20 +106,12 @@ def test_restart_after_a_failed_factorisation():
     0012 at Re 1000, 4 deg: the restarted solve converges to the CL of a fresh one (without
     the reset it failed at its first step: "linear solve failed")."""
     import numpy as np
-    from mpi4py import MPI
 
     from fsi.errors import ConvergenceError
-    from fsi.fluid.airfoil import AirfoilMesh
-    from fsi.fluid.polar import PolarCase, SectionFlow
 
-    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
-                     model="laminar", aoa_deg=[4.0])
-    opts = AirfoilMesh(farfield_chords=20, surface_cells=60)
-    fresh = SectionFlow(case, opts, MPI.COMM_SELF)
-    fresh.set_alpha(4.0)
+    fresh = _re1000_section()
     assert fresh.converge().converged
-    flow = SectionFlow(case, opts, MPI.COMM_SELF)
-    flow.set_alpha(4.0)
+    flow = _re1000_section()
     flow.flow.w.x.array[:] = np.nan  # a Jacobian MUMPS cannot factorise
     flow.flow._residual()
     with pytest.raises(ConvergenceError, match="linear solve failed"):
@@ -120,21 +130,9 @@ def test_step_rejection_on_every_rise_still_reaches_the_steady_state():
     there: the solve reaches the CL and CD of the plain one. (Before, a step rejected again
     and again at the smallest CFL left the state unchanged, and ten unchanged states in the
     history passed the monitor's convergence test far from the steady state.)"""
-    import dataclasses
-
-    from mpi4py import MPI
-
-    from fsi.fluid.airfoil import AirfoilMesh
-    from fsi.fluid.polar import PolarCase, SectionFlow
-
-    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
-                     model="laminar", aoa_deg=[4.0])
-    opts = AirfoilMesh(farfield_chords=20, surface_cells=60)
     results = {}
     for rise in (0.0, 1.0001):
-        flow = SectionFlow(case, opts, MPI.COMM_SELF)
-        flow.flow.settings = dataclasses.replace(flow.flow.settings, reject_rise=rise)
-        flow.set_alpha(4.0)
+        flow = _re1000_section(reject_rise=rise)
         report = flow.converge()
         assert report.converged
         results[rise] = flow.coefficients()
@@ -147,20 +145,10 @@ def test_a_step_whose_linear_solve_failed_is_rejected_and_retaken(monkeypatch):
     at step 8, as GMRES fails at a large CFL number) is undone and taken again at a quarter
     of its CFL number, and the solve reaches the plain one's CL and CD; without rejection the
     failure stops the solve."""
-    import dataclasses
-
-    from mpi4py import MPI
-
     from fsi.errors import ConvergenceError
-    from fsi.fluid.airfoil import AirfoilMesh
     from fsi.fluid.ns import IncompressibleFlow
-    from fsi.fluid.polar import PolarCase, SectionFlow
 
-    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
-                     model="laminar", aoa_deg=[4.0])
-    opts = AirfoilMesh(farfield_chords=20, surface_cells=60)
-    plain = SectionFlow(case, opts, MPI.COMM_SELF)
-    plain.set_alpha(4.0)
+    plain = _re1000_section()
     assert plain.converge().converged
     update, calls = IncompressibleFlow._newton_update, []
 
@@ -173,9 +161,7 @@ def test_a_step_whose_linear_solve_failed_is_rejected_and_retaken(monkeypatch):
     monkeypatch.setattr(IncompressibleFlow, "_newton_update", failing_once)
     for rise in (0.0, 10.0):
         calls.clear()
-        flow = SectionFlow(case, opts, MPI.COMM_SELF)
-        flow.flow.settings = dataclasses.replace(flow.flow.settings, reject_rise=rise)
-        flow.set_alpha(4.0)
+        flow = _re1000_section(reject_rise=rise)
         if not rise:
             with pytest.raises(ConvergenceError, match="at pseudo step 8"):
                 flow.converge()
@@ -193,26 +179,14 @@ def test_a_stalled_section_solve_goes_on_to_the_same_flow():
     where it stopped with the CFL cap lowered by STALL_CFL_FACTOR and reaches the plain
     solve's CL and CD; the report counts the steps of both parts and keeps one history.
     Laminar NACA 0012 at Re 1000, 4 deg (24 steps; 12, then 8 more, CL 1.3e-4 apart)."""
-    import dataclasses
-
-    from mpi4py import MPI
-
-    from fsi.fluid.airfoil import AirfoilMesh
     from fsi.fluid.ns import STALL_CFL_FACTOR
-    from fsi.fluid.polar import PolarCase, SectionFlow
 
-    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
-                     model="laminar", aoa_deg=[4.0])
-    opts = AirfoilMesh(farfield_chords=20, surface_cells=60)
-    plain = SectionFlow(case, opts, MPI.COMM_SELF)
-    plain.set_alpha(4.0)
+    plain = _re1000_section()
     whole = plain.converge()
     assert whole.converged and whole.continued_from == 0
     budget = whole.iterations // 2
-    flow = SectionFlow(case, opts, MPI.COMM_SELF)
-    settings = dataclasses.replace(flow.flow.settings, steady_max_it=budget)
-    flow.flow.settings = settings
-    flow.set_alpha(4.0)
+    flow = _re1000_section(steady_max_it=budget)
+    settings = flow.flow.settings
     report = flow.converge()
     assert report.converged and report.continued_from == budget
     assert report.continued_cfl_max == pytest.approx(STALL_CFL_FACTOR * settings.cfl_max)
