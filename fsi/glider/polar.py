@@ -24,6 +24,7 @@ import math
 import time
 from dataclasses import asdict
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from mpi4py import MPI
@@ -98,12 +99,17 @@ def _partial_path(point: Path) -> Path:
     return point.with_suffix(".partial.npz")
 
 
-def _checkpoints(out: Path, angles, key: str, comm) -> dict:
-    """The checkpoints in ``out`` of ``angles`` saved under ``key``.
+class Checkpoint(NamedTuple):
+    """An unfinished angle's checkpoint as the polar reads it (the flow is read on resume)."""
 
-    Returns angle -> (file, its pseudo step, the time spent up to it [s], the restarts of
-    :meth:`GliderFlow.solve_with_restarts` made before it, "|"-separated).
-    """
+    path: Path
+    step: int  # pseudo steps of the angle up to it
+    wall_time_s: float  # time spent on the angle up to it
+    restarts: str  # of GliderFlow.solve_with_restarts made before it, "|"-separated
+
+
+def _checkpoints(out: Path, angles, key: str, comm) -> dict[float, Checkpoint]:
+    """The checkpoints in ``out`` of ``angles`` saved under ``key``, by angle."""
     found = None
     if comm.rank == 0:
         found = {}
@@ -115,8 +121,8 @@ def _checkpoints(out: Path, angles, key: str, comm) -> dict:
                     if same:
                         restarts = data["meta_restarts"].item() \
                             if "meta_restarts" in data.files else ""
-                        found[a] = (path, int(data["meta_step"]),
-                                    float(data["meta_wall_time_s"]), restarts)
+                        found[a] = Checkpoint(path, int(data["meta_step"]),
+                                              float(data["meta_wall_time_s"]), restarts)
                 if not same:
                     log.info("alpha %+.1f deg: %s is of other inputs, not used", a, path.name)
     return comm.bcast(found, root=0)
@@ -254,8 +260,9 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         for alpha in pending:
             at = partial.get(alpha)
             log.info("alpha %+.1f deg not computed yet%s", alpha, "" if at is None else
-                     f": in progress, checkpoint at pseudo step {at[1]} after {at[2]:.0f} s"
-                     + (f" (in the restart from {at[3].split('|')[-1]})" if at[3] else ""))
+                     f": in progress, checkpoint at pseudo step {at.step} after "
+                     f"{at.wall_time_s:.0f} s" + (f" (in the restart from "
+                     f"{at.restarts.split('|')[-1]})" if at.restarts else ""))
         pending = []
     seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
@@ -264,7 +271,7 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
             alpha, source = min(first, key=lambda a: (abs(a), a)), None
         else:
             alpha, source = _next_angle(pending, starts if case.warm_start else {})
-        checkpoint = partial[alpha][0] if alpha in partial else None
+        checkpoint = partial[alpha].path if alpha in partial else None
         seed = seeds.get(alpha) if checkpoint is None else None  # a checkpoint goes further
         pending.remove(alpha)
         log.info("angle %d of %d to compute: alpha %+.1f deg%s", i, i + len(pending), alpha,
