@@ -279,7 +279,8 @@ def _polar(args) -> int:
     overrides = {"profile": args.profile, "chord_m": args.chord, "speed_m_s": args.speed,
                  "reynolds": args.reynolds, "nu_m2_s": args.nu, "model": args.model,
                  "closed_te": args.closed_te, "max_iterations": args.max_it,
-                 "wall_law": args.wall_law,
+                 "wall_law": args.wall_law, "unsteady_time_c": args.unsteady_time,
+                 "unsteady_dt_c": args.unsteady_dt,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(polar, overrides)
     _override(mesh, {"farfield_chords": args.farfield, "y_plus": args.y_plus,
@@ -400,6 +401,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wall-law", help="strong (default: Dirichlet no-slip) | nitsche | "
                    "spalding (wall function)")
     p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 300)")
+    p.add_argument("--unsteady-time", type=float,
+                   help="march an angle whose steady solve does not converge in time for "
+                   "this many convective times c/U (unsteady RANS) and report the means over "
+                   "the second half (default 0: off)")
+    p.add_argument("--unsteady-dt", type=float, help="time step of that march [c/U], "
+                   "(0, 0.5] (default 0.01)")
     p.add_argument("--case", help="case file (TOML, tables [polar] and [mesh]); the resolved "
                    "case is written to OUT/case.toml with the results")
     p.add_argument("--out", required=True, help="results directory")

@@ -79,6 +79,17 @@ def test_rans_flow_serial_and_parallel_agree(wall_law, y1_m):
 
 
 @pytest.mark.mpi
+def test_unsteady_sst_serial_and_parallel_agree():
+    """Unsteady SST at rest from a non-uniform k and omega (diffusion and cross-diffusion
+    act), 10 BDF2 steps: the integrals of k, k^2 and omega on 1 and 2 ranks agree to 1e-9."""
+    from test_rans import decaying_turbulence
+
+    world = decaying_turbulence(10, comm=MPI.COMM_WORLD, bump=0.5)["integrals"]
+    serial = decaying_turbulence(10, comm=MPI.COMM_SELF, bump=0.5)["integrals"]
+    assert np.abs(world / serial - 1).max() < 1e-9, (world, serial)
+
+
+@pytest.mark.mpi
 def test_section_polar_serial_and_parallel_agree():
     """Laminar NACA 0012 at Re 1000 and 4 deg on the mirrored mesh: CL, CD, CM to 1e-6."""
     from fsi.fluid.airfoil import AirfoilMesh

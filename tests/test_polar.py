@@ -39,7 +39,8 @@ def test_laminar_polar_contract(tmp_path):
     with open(tmp_path / "polar.csv") as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0]) == ["alpha_deg", "CL", "CD", "CM", "converged", "iterations",
-                             "wall_time_s"]
+                             "wall_time_s", "mode", "CL_std", "CD_std"]
+    assert {r["mode"] for r in rows} == {"steady"} and float(rows[1]["CL_std"]) == 0.0
     assert [float(r["alpha_deg"]) for r in rows] == [0.0, 4.0]
     assert abs(float(rows[0]["CL"])) < 1e-3
     assert float(rows[1]["CL"]) > 0.1 and float(rows[1]["CD"]) > float(rows[0]["CD"]) > 0
@@ -83,6 +84,8 @@ def test_case_file_is_read_and_checked(tmp_path):
     (["--farfield", "3"], "farfield_chords"),
     (["--profile", "no-such-file.dat"], "--profile"),
     (["--model", "k-epsilon"], "model"),
+    (["--unsteady-dt", "1"], "unsteady_dt_c"),
+    (["--unsteady-time", "0.05"], "unsteady_time_c"),
 ])
 def test_bad_input_is_refused(tmp_path, args, name):
     run = subprocess.run(CMD + SMALL + args + ["--out", str(tmp_path)], capture_output=True,
@@ -196,6 +199,30 @@ def test_a_stalled_section_solve_goes_on_to_the_same_flow():
     for key in ("CL", "CD"):
         assert flow.coefficients()[key] == pytest.approx(plain.coefficients()[key],
                                                          rel=1e-3), key
+
+
+def test_an_unconverged_angle_is_marched_in_time_to_the_steady_flow(tmp_path):
+    """`--unsteady-time`: the Re 1000 section at 4 deg, its steady solve cut at 5 pseudo
+    steps, marched 4 c/U in steps of 0.1 c/U, reaches the steady solve's CL within 1 % and
+    CD within 0.2 % (measured: 0.20575 against 0.2069, 0.124809 against 0.124806), with a
+    small spread over the second half (CL std 4e-5); the history is written."""
+    run = subprocess.run(CMD + SMALL + ["--aoa", "4", "--max-it", "5", "--unsteady-time", "4",
+                                        "--unsteady-dt", "0.1", "--out", str(tmp_path), "-q"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    with open(tmp_path / "polar.csv") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["mode"] == "unsteady" and row["converged"] == "True"
+    steady = _re1000_section()
+    assert steady.converge().converged
+    reference = steady.coefficients()
+    assert float(row["CL"]) == pytest.approx(reference["CL"], rel=1e-2)
+    assert float(row["CD"]) == pytest.approx(reference["CD"], rel=2e-3)
+    assert float(row["CL_std"]) < 1e-3
+    with open(tmp_path / "unsteady" / "alpha_+04.00.csv") as f:
+        history = list(csv.DictReader(f))
+    assert len(history) == 40 and float(history[-1]["t_c"]) == pytest.approx(4.0)
+    assert (tmp_path / "unsteady" / "alpha_+04.00.png").stat().st_size > 0
 
 
 @pytest.mark.slow

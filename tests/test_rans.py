@@ -108,3 +108,70 @@ def test_wall_function_on_p2_velocities_is_refused():
         flat_plate(PlateMesh(nx_plate=8, nx_up=4, ny=8, y1_m=6.5e-4), comm=MPI.COMM_SELF,
                    wall_law="spalding", degree=2, max_it=2)
     assert err.value.name == "Wall.law"
+
+
+
+def decaying_turbulence(steps: int, T_s: float = 1.0, comm=MPI.COMM_SELF, bump: float = 0.0):
+    """Unsteady SST in a fluid at rest (unit square, 4 x 4 cells, no wall), BDF2 to T.
+
+    With u = 0, uniform fields and F1 = 0 (no wall), SST reduces to d_t k = -beta* omega k and
+    d_t omega = -beta2 omega^2, solved by omega = omega0 / (1 + beta2 omega0 t) and
+    k = k0 (1 + beta2 omega0 t)^(-beta*/beta2). ``bump`` > 0 multiplies the initial k and
+    omega by 1 + bump sin(pi x) sin(pi y) (diffusion and cross-diffusion then act).
+
+    Returns the relative errors of the mean k and omega at T against the uniform solution,
+    the spread of k over the mesh (relative to the exact k), and the integrals of k, k^2 and
+    omega over the square at T.
+    """
+    import dolfinx
+    import ufl
+    from dolfinx import fem
+
+    from fsi.fluid.ns import FlowSettings, IncompressibleFlow, Outlet
+    from fsi.fluid.rans import RANSSettings, RANSSolver
+
+    mesh = dolfinx.mesh.create_unit_square(comm, 4, 4)
+    fdim = mesh.topology.dim - 1
+    mesh.topology.create_connectivity(fdim, fdim + 1)
+    facets = dolfinx.mesh.exterior_facet_indices(mesh.topology)
+    tags = dolfinx.mesh.meshtags(mesh, fdim, facets, np.full(len(facets), 1, dtype=np.int32))
+    nu, k0, w0 = 1e-3, 1e-2, 10.0
+    model = KOmegaSST()
+    rans = RANSSolver(mesh, tags, nu, model, (k0, w0), 1.0,
+                      RANSSettings(k_min_factor=1e-12, step_rtol=1e-12), velocity_degree=1)
+    flow = IncompressibleFlow(mesh, tags, nu, [Outlet(1)],
+                              FlowSettings(degree=1, newton_max_it=40), turbulence=rans)
+    flow.start_uniform((0.0, 0.0))
+    x = rans.S1.tabulate_dof_coordinates()
+    shape = 1.0 + bump * np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1])
+    rans.k.x.array[:], rans.W.x.array[:] = k0 * shape, np.log(w0 * shape)
+    flow.start_unsteady()
+    for _ in range(steps):
+        flow.advance(T_s / steps)
+    b2, bs = model.c.beta2, model.c.beta_star
+    k_exact = k0 * (1 + b2 * w0 * T_s) ** (-bs / b2)
+    w_exact = w0 / (1 + b2 * w0 * T_s)
+    n_own = rans.S1.dofmap.index_map.size_local
+    k, w = rans.k.x.array[:n_own], np.exp(rans.W.x.array[:n_own])
+    n = comm.allreduce(n_own)
+    k_mean, w_mean = comm.allreduce(k.sum()) / n, comm.allreduce(w.sum()) / n
+    spread = comm.allreduce(k.max(), op=MPI.MAX) - comm.allreduce(k.min(), op=MPI.MIN)
+    k_f, W_f = rans.k, rans.W
+    integrals = [comm.allreduce(fem.assemble_scalar(fem.form(e * ufl.dx)))
+                 for e in (k_f, k_f**2, ufl.exp(W_f))]
+    return {"k_error": abs(k_mean - k_exact) / k_exact, "omega_error": abs(w_mean - w_exact)
+            / w_exact, "k_spread": spread / k_exact, "integrals": np.array(integrals)}
+
+
+def test_unsteady_sst_decay_converges_at_second_order():
+    """Decaying turbulence at rest: BDF2 errors of k and omega fall by 4 per halved step.
+
+    Measured: k errors 1.69e-2, 4.01e-3, 9.96e-4 at 5, 10, 20 steps over 1 s (order 2.0),
+    omega errors 7.0e-3, 1.7e-3, 4.2e-4; the fields stay uniform to 1e-14.
+    """
+    runs = [decaying_turbulence(n) for n in (5, 10, 20)]
+    assert max(r["k_spread"] for r in runs) < 1e-12
+    for coarse, fine in zip(runs, runs[1:], strict=False):
+        for key in ("k_error", "omega_error"):
+            assert np.log2(coarse[key] / fine[key]) > 1.8, (key, coarse[key], fine[key])
+    assert runs[-1]["k_error"] < 2e-3

@@ -96,6 +96,32 @@ def plate_mesh(opts: PlateMesh, comm=MPI.COMM_WORLD):
     return mesh, dolfinx.mesh.meshtags(mesh, fdim, facets[order], values[order])
 
 
+def plate_flow(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.COMM_WORLD,
+               max_it: int = 400, rans_settings: RANSSettings | None = None,
+               jacobian_lag: int = 6, wall_law: str = "strong", **flow_settings):
+    """The SST flat plate's flow at uniform flow, its RANS solver and its cf(x) probe.
+
+    Args as :func:`flat_plate`. Returns (flow, rans, skin_friction), ``skin_friction(x)``
+    giving cf at the stations x along the plate.
+    """
+    opts = opts or PlateMesh()
+    U, nu = 1.0, 1.0 / Re_per_m
+    mesh, tags = plate_mesh(opts, comm)
+    model = KOmegaSST()
+    k_inf, w_inf = Freestream().values(U, 1.0, nu)
+    rans = RANSSolver(mesh, tags, nu, model, (k_inf, w_inf), U, rans_settings or RANSSettings())
+    settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
+                            grad_div=BOUNDARY_LAYER_GRAD_DIV,
+                            lag_tau=True, steady_rtol=1e-8, steady_max_it=max_it,
+                            jacobian_lag=jacobian_lag, **flow_settings)
+    flow = IncompressibleFlow(
+        mesh, tags, nu, [Inlet(INLET, (U, 0.0)), Slip(SYMMETRY, 1), Wall(PLATE, wall_law),
+                         Slip(TOP, 1), Outlet(OUTLET)], settings, turbulence=rans)
+    flow.start_uniform((U, 0.0))
+    skin_friction = SkinFriction(flow, U) if wall_law == "strong" else WallLawFriction(flow, U)
+    return flow, rans, skin_friction
+
+
 def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.COMM_WORLD,
                max_it: int = 400, rans_settings: RANSSettings | None = None,
                jacobian_lag: int = 6, wall_law: str = "strong", **flow_settings) -> dict:
@@ -116,21 +142,9 @@ def flat_plate(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
     ref = benchmarks()["nasa_tmr"]["flat_plate_zpg"]
     opts = opts or PlateMesh()
     t0 = time.perf_counter()
-    U, nu = 1.0, 1.0 / Re_per_m
-    mesh, tags = plate_mesh(opts, comm)
-    model = KOmegaSST()
-    k_inf, w_inf = Freestream().values(U, 1.0, nu)
-    rans = RANSSolver(mesh, tags, nu, model, (k_inf, w_inf), U, rans_settings or RANSSettings())
-    settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
-                            grad_div=BOUNDARY_LAYER_GRAD_DIV,
-                            lag_tau=True, steady_rtol=1e-8, steady_max_it=max_it,
-                            jacobian_lag=jacobian_lag, **flow_settings)
-    flow = IncompressibleFlow(
-        mesh, tags, nu, [Inlet(INLET, (U, 0.0)), Slip(SYMMETRY, 1), Wall(PLATE, wall_law),
-                         Slip(TOP, 1), Outlet(OUTLET)], settings, turbulence=rans)
-    flow.start_uniform((U, 0.0))
+    flow, rans, skin_friction = plate_flow(opts, Re_per_m, comm, max_it, rans_settings,
+                                           jacobian_lag, wall_law, **flow_settings)
     x_cf = np.linspace(0.05, 1.95, 39)
-    skin_friction = SkinFriction(flow, U) if wall_law == "strong" else WallLawFriction(flow, U)
     report = flow.solve_steady(monitor=lambda: skin_friction(np.array([ref["cf_x"]]))[0],
                                monitor_tol=1e-7)
     cf = skin_friction(x_cf)

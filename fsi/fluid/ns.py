@@ -933,34 +933,61 @@ class IncompressibleFlow:
         The boundary values are re-evaluated at the new time first if they are time
         dependent: update the callables and call :meth:`update_boundary_values` before.
 
+        With a RANS model (unsteady RANS) each Newton iteration of the flow is followed by one
+        iteration of k and W in the same time scheme (:meth:`RANSSolver.step_in_time`); the
+        step has converged when the flow's residual fell by ``newton_rtol`` and the last k, W
+        iteration changed them by less than the model's ``step_rtol``: the segregated
+        iteration then solves the implicit BDF equations of all fields together. The
+        flow's residual then stops falling at what the k, W iterations leave (about 1e-8 on
+        the NACA 0016 section at Re 9.2e4, from 1e-2 to 1e-4 at the start of a step): use
+        ``newton_rtol`` about 1e-4, not the laminar default.
+
         Raises:
             ConvergenceError: if Newton does not converge; the state is left at the last step.
         """
         if not dt > 0:
             raise ParameterError("dt", dt, "> 0 s")
-        s = self.settings
+        s, turbulence = self.settings, self.turbulence
         t0 = time.perf_counter()
-        self._set_time_scheme(steady=False, dt=dt, bdf2=self._steps_taken > 0)
-        saved = self.w.x.array.copy()
+        bdf2 = self._steps_taken > 0
+        self._set_time_scheme(steady=False, dt=dt, bdf2=bdf2)
+        if turbulence is not None:
+            turbulence.set_time_step(dt, bdf2)
+        saved = self.snapshot()
         r0, history = None, []
+        flow_done = turbulence_done = False
+        failure = ""
         for it in range(1, s.newton_max_it + 1):
             r = self._residual()
             r0 = r if r0 is None else r0
             history.append(r)
-            log.debug("flow t = %.5g Newton %d: |R| = %.3e", self.time + dt, it, r)
+            log.debug("flow t = %.5g Newton %d: |R| = %.3e%s", self.time + dt, it, r,
+                      "" if turbulence is None else " " + turbulence.residual_summary())
             if not np.isfinite(r):
                 break
-            if it > 1 and (r <= s.newton_rtol * max(r0, 1e-300) or r < 1e-13):
+            flow_done = r <= s.newton_rtol * max(r0, 1e-300) or r < 1e-13
+            turbulence_done = turbulence is None or (it > 1 and turbulence.converged_in_step())
+            if it > 1 and flow_done and turbulence_done:
                 break
-            self._newton_update()
-        converged = bool(np.isfinite(r) and (r <= s.newton_rtol * r0 or r < 1e-13))
+            try:
+                self._newton_update()
+                if turbulence is not None:
+                    turbulence.step_in_time(self)
+            except ConvergenceError as exc:  # a failed linear solve, k or W not finite
+                flow_done, failure = False, f": {exc}"
+                break
+        converged = bool(np.isfinite(r) and flow_done and turbulence_done)
         if not converged:
-            self.w.x.array[:] = saved
+            self.restore(saved)
             raise ConvergenceError(
                 f"flow: Newton did not converge in the step to t = {self.time + dt:.6g} s "
-                f"(|R| {history[0]:.3e} -> {history[-1]:.3e}); state kept at t = {self.time:.6g}")
+                f"(|R| {history[0]:.3e} -> {history[-1]:.3e}"
+                f"{'' if turbulence is None else ', ' + turbulence.residual_summary()})"
+                f"{failure}; state kept at t = {self.time:.6g}")
         self.w_nn.x.array[:] = self.w_n.x.array
         self.w_n.x.array[:] = self.w.x.array
+        if turbulence is not None:
+            turbulence.end_time_step()
         self.time += dt
         self._steps_taken += 1
         return StepReport(True, it, r, time.perf_counter() - t0, history)
@@ -970,6 +997,8 @@ class IncompressibleFlow:
         self.w_n.x.array[:] = self.w.x.array
         self.w_nn.x.array[:] = self.w.x.array
         self._steps_taken = 0
+        if self.turbulence is not None:
+            self.turbulence.start_time_integration()
 
     # -- output ---------------------------------------------------------------------------
 

@@ -30,9 +30,17 @@ from fsi.results import write_csv, write_json
 log = logging.getLogger("fsi.fluid")
 
 MODELS = ("laminar", "sst")
+UNSTEADY_NEWTON_RTOL = 1e-4
+"""Newton tolerance of the flow in a time step of unsteady RANS: the segregated k, W iteration
+leaves the flow's residual at a floor near 1e-8 (NACA 0016 at Re 9.2e4, from 1e-2..1e-4 at a
+step's start); laminar steps keep the flow's own tolerance."""
+UNSTEADY_NEWTON_MAX_IT = 40
+UNSTEADY_MIN_DT_FRACTION = 1.0 / 16.0
+"""A time step that does not converge is halved, down to this fraction of the requested one."""
 MAX_VORTEX_CL = 3.0
 """Lift coefficients beyond this (transients) do not update the farfield vortex."""
-COLUMNS = ["alpha_deg", "CL", "CD", "CM", "converged", "iterations", "wall_time_s"]
+COLUMNS = ["alpha_deg", "CL", "CD", "CM", "converged", "iterations", "wall_time_s", "mode",
+           "CL_std", "CD_std"]
 
 
 @dataclass
@@ -56,6 +64,11 @@ class PolarCase:
         vortex_farfield: add the point vortex of the current lift to the farfield values.
         wall_law: no-slip imposed "strong" (Dirichlet, for y+ ~ 1 meshes), "nitsche" (weak)
             or "spalding" (weak, Spalding's law of the wall: a wall function).
+        unsteady_time_c: if > 0, an angle whose steady solve does not converge is marched in
+            time (unsteady RANS, or unsteady laminar flow) for this many convective times
+            c/U, and its row holds the means over the second half (:meth:`SectionFlow.march`).
+            0: off.
+        unsteady_dt_c: the time step of that march [c/U].
     """
 
     profile: str = "naca0016"
@@ -71,6 +84,8 @@ class PolarCase:
     cd_tol: float = 1e-5
     vortex_farfield: bool = True
     wall_law: str = "strong"
+    unsteady_time_c: float = 0.0
+    unsteady_dt_c: float = 0.01
 
     def __post_init__(self):
         if not self.chord_m > 0:
@@ -95,6 +110,11 @@ class PolarCase:
             raise ParameterError("wall_law", self.wall_law, "|".join(WALL_LAWS))
         if self.cd_tol < 0:
             raise ParameterError("cd_tol", self.cd_tol, ">= 0 (0: CD not monitored)")
+        if not 0 < self.unsteady_dt_c <= 0.5:
+            raise ParameterError("unsteady_dt_c", self.unsteady_dt_c, "(0, 0.5] c/U")
+        if self.unsteady_time_c < 0 or 0 < self.unsteady_time_c < 10 * self.unsteady_dt_c:
+            raise ParameterError("unsteady_time_c", self.unsteady_time_c,
+                                 f"0 (off) or >= 10 steps ({10 * self.unsteady_dt_c:g} c/U)")
 
     @property
     def speed(self) -> float:
@@ -184,6 +204,7 @@ class SectionFlow:
         self.alpha = 0.0
         self.cl = 0.0
         self._calls = 0
+        self.last_march = None  # what solve()'s unsteady march returned, if it ran
         self.quarter = (self.profile.upper[0] + 0.25 * (
             0.5 * (self.profile.upper[-1] + self.profile.lower[-1]) - self.profile.upper[0]))
         U, nu = case.speed, case.nu_m2_s
@@ -338,6 +359,74 @@ class SectionFlow:
                          "separated": float(ds[cf[on][order] < 0].sum() / ds.sum())}
         return out
 
+    def march(self, time_c: float, dt_c: float) -> dict:
+        """Unsteady flow from the current state at the current angle; time-mean coefficients.
+
+        Marches ``time_c`` convective times c/U in steps of ``dt_c`` c/U (BDF2, unsteady RANS
+        with SST: :meth:`~fsi.fluid.ns.IncompressibleFlow.advance`). A step that does not
+        converge is taken again at half the step (the BDF2 history restarted with a BDF1
+        step), down to ``UNSTEADY_MIN_DT_FRACTION`` of ``dt_c``; below that the march stops
+        and keeps what it reached. The coefficients are averaged over the second half of the
+        time reached, each step weighted by its length, with the farfield vortex held at the
+        lift of the start.
+
+        Returns:
+            the means of :meth:`coefficients`, their standard deviations ``CL_std``,
+            ``CD_std``, ``CM_std``, ``time_c`` (reached), ``steps``, ``iterations`` (flow
+            Newton iterations in all), ``complete`` (the whole time was marched) and
+            ``history`` (t_c, dt_c and the coefficients after every step).
+        """
+        from dataclasses import replace
+
+        c, U = self.case.chord_m, self.case.speed
+        flow, settings = self.flow, self.flow.settings
+        if flow.turbulence is not None:
+            flow.settings = replace(settings, newton_rtol=UNSTEADY_NEWTON_RTOL,
+                                    newton_max_it=UNSTEADY_NEWTON_MAX_IT)
+        dt, t, history, iterations = dt_c, 0.0, [], 0
+        flow.start_unsteady()
+        try:
+            while t < time_c * (1 - 1e-9):
+                try:
+                    report = flow.advance(dt * c / U)
+                except ConvergenceError as exc:
+                    if dt / 2 < dt_c * UNSTEADY_MIN_DT_FRACTION * (1 - 1e-9):
+                        log.warning("alpha = %g deg: unsteady march stopped at t = %.4g c/U, "
+                                    "the step %.3g c/U did not converge: %s",
+                                    self.alpha, t, dt, exc)
+                        break
+                    dt /= 2
+                    log.warning("alpha = %g deg: time step not converged at t = %.4g c/U; "
+                                "halved to %.3g c/U", self.alpha, t, dt)
+                    flow.start_unsteady()
+                    continue
+                t += dt
+                iterations += report.iterations
+                co = self.coefficients()
+                history.append({"t_c": t, "dt_c": dt, **co})
+                log.info("alpha %+6.2f deg, t = %.4g c/U: CL %+.5f CD %.5f (%d it)",
+                         self.alpha, t, co["CL"], co["CD"], report.iterations)
+        finally:
+            flow.settings = settings
+        result = {"time_c": t, "steps": len(history), "iterations": iterations,
+                  "complete": t >= time_c * (1 - 1e-9), "history": history}
+        window = [h for h in history if h["t_c"] > 0.5 * t]
+        if not window:
+            return result
+        weights = np.array([h["dt_c"] for h in window])
+        for key in window[0]:
+            if key in ("t_c", "dt_c"):
+                continue
+            values = np.array([h[key] for h in window])
+            mean = float(np.average(values, weights=weights))
+            result[key] = mean
+            result[f"{key}_std"] = float(np.sqrt(np.average((values - mean) ** 2,
+                                                            weights=weights)))
+        if self.case.vortex_farfield and abs(result["CL"]) <= MAX_VORTEX_CL:
+            self.cl = result["CL"]
+            flow.update_boundary_values()
+        return result
+
     def write_fields(self, out) -> None:
         """The current flow as VTX (ParaView): velocity.bp, and turbulence.bp for SST."""
         from pathlib import Path
@@ -365,15 +454,32 @@ class SectionFlow:
             self.cl = cl_saved
             self.flow.update_boundary_values()
             converged, its = False, -1
+        self.last_march = None
+        stds = {"CL_std": 0.0, "CD_std": 0.0, "CM_std": 0.0}
+        mode = "steady"
+        if not converged and self.case.unsteady_time_c > 0:
+            # from the state the steady solve left (the previous angle's if it diverged)
+            march = self.last_march = self.march(self.case.unsteady_time_c,
+                                                 self.case.unsteady_dt_c)
+            if march["steps"]:
+                mode, converged, its = "unsteady", march["complete"], march["iterations"]
         coeffs = {**self.coefficients(), **self.reversed_flow()}
+        if mode == "unsteady":  # the time means; the reversed-flow fractions at the end
+            march = self.last_march
+            coeffs.update({k: march[k] for k in self.coefficients()})
+            stds = {k: march[k] for k in stds}
         if its < 0:  # diverged: the state is the previous angle's, its coefficients are not ours
             coeffs = {k: float("nan") for k in coeffs}
+            stds = {k: float("nan") for k in stds}
         row = {"alpha_deg": self.alpha, **coeffs, "converged": converged,
-               "iterations": its, "wall_time_s": time.perf_counter() - t0}
+               "iterations": its, "wall_time_s": time.perf_counter() - t0, "mode": mode,
+               **stds}
         log.info("alpha %+6.2f deg: CL %+.4f CD %.5f CM %+.4f, reversed flow upper %.1f %% "
-                 "lower %.1f %% (%s, %d it, %.1f s)", self.alpha, row["CL"], row["CD"],
+                 "lower %.1f %% (%s%s, %d it, %.1f s)", self.alpha, row["CL"], row["CD"],
                  row["CM"], 100 * row["reversed_upper"], 100 * row["reversed_lower"],
-                 "converged" if converged else "NOT converged", its, row["wall_time_s"])
+                 "converged" if converged else "NOT converged",
+                 "" if mode == "steady" else f", unsteady mean, CL std {row['CL_std']:.2g}",
+                 its, row["wall_time_s"])
         return row
 
 
@@ -416,6 +522,27 @@ def write_surface(stem, dist: dict, title: str, comm=MPI.COMM_WORLD) -> None:
     plt.close(fig)
 
 
+def write_history(stem, march: dict, title: str, comm=MPI.COMM_WORLD) -> None:
+    """Write an unsteady march (:meth:`SectionFlow.march`) as ``stem.csv`` and ``stem.png``.
+
+    The CSV has the columns t_c, dt_c, CL, CD, CM (t in convective times c/U); the PNG shows
+    CL, CD and CM against t with their means over the second half.
+    """
+    from pathlib import Path
+
+    keys = ["t_c", "dt_c", "CL", "CD", "CM"]
+    history = march["history"]
+    write_csv(Path(f"{stem}.csv"), keys, [[h[k] for k in keys] for h in history], comm)
+    if comm.rank != 0:
+        return
+    from fsi.plotting import plot_curves
+
+    plot_curves(Path(f"{stem}.png"), [h["t_c"] for h in history],
+                [{"y": [h[k] for h in history], "ylabel": k,
+                  "hlines": [(march[k], f"mean over t > {0.5 * march['time_c']:.3g} c/U")]}
+                 for k in ("CL", "CD", "CM")], "t U / c", title=title)
+
+
 def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
               comm=MPI.COMM_WORLD) -> list[dict]:
     """Run the polar, write ``polar.csv``, ``polar.json`` and ``polar.png`` into ``out``.
@@ -426,6 +553,11 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
 
     The fields of the last angle solved (the largest |alpha|) go to ``velocity.bp`` (and
     ``turbulence.bp``: k, ln omega, nu_t for SST).
+
+    With ``case.unsteady_time_c`` > 0 an angle whose steady solve did not converge is marched
+    in time (:meth:`SectionFlow.march`); its row has ``mode`` "unsteady", the time means and
+    ``CL_std``, ``CD_std``, and its history goes to ``unsteady/alpha_+12.00.csv`` and ``.png``
+    (:func:`write_history`). ``converged`` is then: the whole time was marched.
     """
     from pathlib import Path
 
@@ -438,7 +570,11 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
     rows = []
     for a in sorted(case.aoa_deg, key=abs):
         rows.append(section.solve(a))
-        if rows[-1]["converged"] and case.wall_law != "spalding":  # modelled shear: none
+        if rows[-1]["mode"] == "unsteady":
+            write_history(out / "unsteady" / f"alpha_{a:+06.2f}", section.last_march,
+                          f"{case.profile}, Re = {case.Re:.3g}, {case.model}, alpha {a:g} deg",
+                          comm)
+        elif rows[-1]["converged"] and case.wall_law != "spalding":  # modelled shear: none
             write_surface(out / "surface" / f"alpha_{a:+06.2f}", section.surface_distribution(),
                           f"{case.profile}, Re = {case.Re:.3g}, {case.model}, alpha {a:g} deg",
                           comm)
@@ -449,7 +585,7 @@ def run_polar(case: PolarCase, out, mesh_opts: AirfoilMesh | None = None,
         from fsi.config import write_case
 
         write_case(out / "case.toml", {"polar": case, "mesh": mesh_opts or AirfoilMesh()},
-                   {k: [v if isinstance(v, (bool, int)) else float(v)
+                   {k: [v if isinstance(v, (bool, int, str)) else float(v)
                         for v in (r[k] for r in rows)] for k in COLUMNS})
     write_json(out / "polar.json", {
         "rows": rows, "num_dofs": section.flow.num_dofs(),

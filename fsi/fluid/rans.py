@@ -26,6 +26,13 @@ The local pseudo time step is :math:`\Delta\tau = \mathrm{CFL}\,\tau` with the S
 rate). :math:`\nu_t` is an expression of (u, k, W, d) at quadrature points, with u lagged by one
 iteration, so it is never interpolated (and does not depend on the partition).
 
+Unsteady RANS (physical time, :meth:`IncompressibleFlow.advance`): the time terms become the
+flow's BDF1/BDF2 difference :math:`(a_0 k - a_1 k^n - a_2 k^{n-1})/\Delta t`, the pseudo time
+term stays as a relaxation between two iterates of the same step (dual time stepping), and the
+flow's Newton iterations and the k, W iterations alternate until both have converged. The
+pseudo-time start (frozen iterations, eddy-viscosity floor) does not apply: a time integration
+starts from developed fields, e.g. a steady solution.
+
 Walls: on a resolved wall (strong or Nitsche no-slip, y+ ~ 1) k = 0 and W is the model's
 :meth:`wall_W`. On a wall-function wall (``Wall(tag, "spalding")``, P1 only) the first cell is
 the near-wall layer: W at the wall nodes is the model's :meth:`wall_function` value for the
@@ -61,6 +68,9 @@ for its new value, ln omega for its change over the pseudo step; a residual of 1
 right-hand side is far below what one pseudo step changes)."""
 ILU_MAX_IT = 200
 
+NO_WALL_DISTANCE_M = 1e30
+"""The wall distance of a flow without walls: F1 and F2 vanish (SST's outer branch)."""
+
 
 @dataclass
 class RANSSettings:
@@ -85,6 +95,11 @@ class RANSSettings:
             abrupt release diverged on a 240k-DOF NACA 0012 mesh at Re 6e6).
         linear_solver: "lu" (MUMPS) or "ilu": GMRES to ``ILU_RTOL`` with additive Schwarz,
             one block per rank, ILU(0) in each (the flow's ``FlowSettings.linear_solver``).
+        step_rtol: in a physical time step (unsteady RANS) the k and W iterations have
+            converged when max |dW| and |dk|/|k| of the last one are below this. On the
+            NACA 0016 section at Re 9.2e4 (33k-50k DOFs, steps of 0.01-0.05 c/U) the
+            segregated iteration reaches 1e-4 in 5-25 iterations and then wanders between
+            1e-6 and 1e-4 (the flow's residual at a floor near 1e-8).
     """
 
     C_I: float = 4.0
@@ -98,6 +113,7 @@ class RANSSettings:
     frozen_iterations: int = 0
     release_factor: float = 0.85
     linear_solver: str = "lu"
+    step_rtol: float = 1e-4
 
     def __post_init__(self):
         check_ranges("rans", self, {
@@ -111,6 +127,7 @@ class RANSSettings:
             "frozen_iterations": (self.frozen_iterations >= 0, ">= 0"),
             "release_factor": (0 <= self.release_factor < 1, "[0, 1)"),
             "linear_solver": (self.linear_solver in LINEAR_SOLVERS, "|".join(LINEAR_SOLVERS)),
+            "step_rtol": (0 < self.step_rtol < 1, "(0, 1)"),
         })
 
 
@@ -157,6 +174,11 @@ class RANSSolver:
         self.last_update = {"dW": np.inf, "dk": np.inf}
         self._cfl = fem.Constant(mesh, PETSc.ScalarType(5.0))
         self._calls = 0  # outer iterations seen (the frozen start counts them)
+        # physical time (unsteady RANS): d_t k = (a0 k - a1 k^n - a2 k^{n-1}) * inv_dt
+        self._bdf = [fem.Constant(mesh, PETSc.ScalarType(c)) for c in (1.0, 1.0, 0.0)]
+        self._inv_dt = fem.Constant(mesh, PETSc.ScalarType(0.0))
+        self._levels = None  # (k^n, W^n, k^{n-1}, W^{n-1}) once a time integration starts
+        self._time_forms = None
 
     def _set_initial_fields(self) -> None:
         self.k.x.array[:] = max(self.k_inf,
@@ -197,7 +219,11 @@ class RANSSolver:
     def prepare(self, wall_tags: list[int]):
         """Wall distance and the eddy-viscosity expression (before the flow is built)."""
         self._wall_tags = list(wall_tags)
-        self.d = wall_distance(self.S1, self.facet_tags, wall_tags)
+        if self._wall_tags:
+            self.d = wall_distance(self.S1, self.facet_tags, wall_tags)
+        else:  # no wall anywhere: F1 = F2 = 0, the outer (k-epsilon) branch of SST
+            self.d = fem.Function(self.S1, name="wall_distance")
+            self.d.x.array[:] = NO_WALL_DISTANCE_M
         positive = self.d.x.array[self.d.x.array > 1e-14 * max(self.d.x.array.max(), 1e-300)]
         local = positive.min() if len(positive) else np.inf
         self.d1 = self.mesh.comm.allreduce(local, op=MPI.MIN)
@@ -220,50 +246,15 @@ class RANSSolver:
         The first-cell distance d1 of the wall value of ln omega is kept: the mesh motion moves
         boundary-layer cells almost rigidly.
         """
+        if not self._wall_tags:
+            return
         self.d.x.array[:] = wall_distance(self.S1, self.facet_tags, self._wall_tags).x.array
 
     def attach(self, flow):
         """Build the k and W forms and boundary conditions for ``flow``."""
         self.flow = flow
-        s, m = self.settings, self.model
-        mesh = self.mesh
-        fdim = mesh.topology.dim - 1
-        u = self.u_lag
-        c = u - flow.mesh_velocity
-        d, nu, nu_t = self._d_closure, self.nu, self.nu_t
-        G = flow._G
-        qdeg = flow.settings.quadrature_degree or 2 * flow.settings.degree + 1
-        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": qdeg})
-
-        def tau(mu, react, streamline=False):
-            cGc = ufl.dot(c, G * c)
-            if streamline:  # diffusion measured along the flow (boundary-layer cells)
-                GG = ufl.min_value(ufl.inner(G, G), (cGc / (ufl.dot(c, c) + 1e-24)) ** 2)
-            else:
-                GG = ufl.inner(G, G)
-            return 1.0 / ufl.sqrt(cGc + s.C_I * mu**2 * GG + react**2 + 1e-30)
-
-        # k: linear in k
-        kt, phi = ufl.TrialFunction(self.S1), ufl.TestFunction(self.S1)
-        mu_k, dest, prod = m.k_terms(u, self.k_n, self.W, d, nu, nu_t)
-        tk = tau(mu_k, dest, s.streamline_supg)
-        inv_dtk = 1.0 / (self._cfl * tau(mu_k, dest))
-        r_k = (kt - self.k_n) * inv_dtk + ufl.dot(c, ufl.grad(kt)) + dest * kt - prod
-        Fk = (r_k * phi + mu_k * ufl.dot(ufl.grad(kt), ufl.grad(phi))) * dx
-        Fk += tk * r_k * ufl.dot(c, ufl.grad(phi)) * dx
-        self._ak, self._Lk = fem.form(ufl.lhs(Fk)), fem.form(ufl.rhs(Fk))
-
-        # W: nonlinear, one Newton step
-        psi = ufl.TestFunction(self.S1)
-        mu_w, src = m.W_terms(u, self.k, self.W, self.W_n, d, nu, self._nu_t_W_lagged)
-        react = ufl.exp(self.W_n) * m.blend(m.F1(self.k, self.W_n, d, nu), m.c.beta1, m.c.beta2)
-        tw = tau(mu_w, react, s.streamline_supg)
-        inv_dtw = 1.0 / (self._cfl * tau(mu_w, react))
-        r_w = (self.W - self.W_n) * inv_dtw + ufl.dot(c, ufl.grad(self.W)) - src
-        Fw = (r_w * psi + mu_w * ufl.dot(ufl.grad(self.W), ufl.grad(psi))) * dx
-        Fw += tw * r_w * ufl.dot(c, ufl.grad(psi)) * dx
-        self._Fw = fem.form(Fw)
-        self._Jw = fem.form(ufl.derivative(Fw, self.W))
+        fdim = self.mesh.topology.dim - 1
+        self._steady_forms = self._transport_forms(unsteady=False)
 
         # boundary conditions: resolved walls (k = 0, W = W_wall), wall-function walls (W
         # from the wall law's friction velocity, updated every iteration; k free), inflow
@@ -300,14 +291,78 @@ class RANSSolver:
         for bc in self._bcs_W:
             bc.set(self.W.x.array)
         # linear algebra
-        self._Ak = fem_petsc.create_matrix(self._ak)
+        ak, _, _, Jw = self._steady_forms
+        self._Ak = fem_petsc.create_matrix(ak)
         self._bk = fem_petsc.create_vector(self.S1)
-        self._Aw = fem_petsc.create_matrix(self._Jw)
+        self._Aw = fem_petsc.create_matrix(Jw)
         self._bw = fem_petsc.create_vector(self.S1)
         self._dW = fem_petsc.create_vector(self.S1)
         self._ksp_k = self._ksp(self._Ak, self._prefix + "k_")
         self._ksp_w = self._ksp(self._Aw, self._prefix + "w_")
         self.u_lag.interpolate(flow.velocity())
+
+    def _transport_forms(self, unsteady: bool) -> tuple:
+        r"""The compiled (a_k, L_k, F_W, J_W) of one k solve and one W Newton step.
+
+        Steady (pseudo time): the time terms are :math:`(k - k^n)/\Delta\tau` and
+        :math:`(W - W^n)/\Delta\tau` with the local step :math:`\Delta\tau = CFL\,\tau`,
+        :math:`k^n, W^n` the previous iterate. Unsteady (physical time, BDF1/BDF2 as the flow):
+        :math:`(a_0 k - a_1 k^n - a_2 k^{n-1})/\Delta t` with the time levels plus the pseudo
+        time term of the steady iteration, now between two iterates of the same step (dual time
+        stepping: it vanishes when the step has converged), and the SUPG time scale gains the
+        term :math:`(2/\Delta t)^2`, as the flow's does. Without the pseudo term the first step
+        of the SMALL_PLATE flat plate (dt 0.05 s) did not converge: at the nodes upstream of
+        the leading edge, where k is at its floor and W falls steeply towards the freestream,
+        one Newton step of W hit the clamp (|dW| = 1) in each of 15 iterations.
+        """
+        s, m, flow = self.settings, self.model, self.flow
+        mesh = self.mesh
+        u = self.u_lag
+        c = u - flow.mesh_velocity
+        d, nu, nu_t = self._d_closure, self.nu, self.nu_t
+        G = flow._G
+        qdeg = flow.settings.quadrature_degree or 2 * flow.settings.degree + 1
+        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": qdeg})
+        rate = 2.0 * self._inv_dt if unsteady else None
+
+        def tau(mu, react, streamline=False):
+            cGc = ufl.dot(c, G * c)
+            if streamline:  # diffusion measured along the flow (boundary-layer cells)
+                GG = ufl.min_value(ufl.inner(G, G), (cGc / (ufl.dot(c, c) + 1e-24)) ** 2)
+            else:
+                GG = ufl.inner(G, G)
+            rates = react**2 if rate is None else react**2 + rate**2
+            return 1.0 / ufl.sqrt(cGc + s.C_I * mu**2 * GG + rates + 1e-30)
+
+        def time_term(new, lagged, pseudo_rate, level_1, level_2):
+            pseudo = (new - lagged) * pseudo_rate
+            if not unsteady:
+                return pseudo
+            a0, a1, a2 = self._bdf
+            return (a0 * new - a1 * level_1 - a2 * level_2) * self._inv_dt + pseudo
+
+        k1, W1, k2, W2 = self._levels if unsteady else (None,) * 4
+        # k: linear in k
+        kt, phi = ufl.TrialFunction(self.S1), ufl.TestFunction(self.S1)
+        mu_k, dest, prod = m.k_terms(u, self.k_n, self.W, d, nu, nu_t)
+        tk = tau(mu_k, dest, s.streamline_supg)
+        inv_dtk = 1.0 / (self._cfl * tau(mu_k, dest))
+        r_k = time_term(kt, self.k_n, inv_dtk, k1, k2) + ufl.dot(c, ufl.grad(kt)) \
+            + dest * kt - prod
+        Fk = (r_k * phi + mu_k * ufl.dot(ufl.grad(kt), ufl.grad(phi))) * dx
+        Fk += tk * r_k * ufl.dot(c, ufl.grad(phi)) * dx
+
+        # W: nonlinear, one Newton step
+        psi = ufl.TestFunction(self.S1)
+        mu_w, src = m.W_terms(u, self.k, self.W, self.W_n, d, nu, self._nu_t_W_lagged)
+        react = ufl.exp(self.W_n) * m.blend(m.F1(self.k, self.W_n, d, nu), m.c.beta1, m.c.beta2)
+        tw = tau(mu_w, react, s.streamline_supg)
+        inv_dtw = 1.0 / (self._cfl * tau(mu_w, react))
+        r_w = time_term(self.W, self.W_n, inv_dtw, W1, W2) + ufl.dot(c, ufl.grad(self.W)) - src
+        Fw = (r_w * psi + mu_w * ufl.dot(ufl.grad(self.W), ufl.grad(psi))) * dx
+        Fw += tw * r_w * ufl.dot(c, ufl.grad(psi)) * dx
+        return (fem.form(ufl.lhs(Fk)), fem.form(ufl.rhs(Fk)), fem.form(Fw),
+                fem.form(ufl.derivative(Fw, self.W)))
 
     def _wall_function_map(self, flow) -> tuple[np.ndarray, np.ndarray]:
         """P1 dofs of each wall-function facet, and the facet count around each P1 dof.
@@ -406,7 +461,7 @@ class RANSSolver:
     # -- iteration ------------------------------------------------------------------------
 
     def step(self, flow, cfl: float):
-        """One outer iteration of k and W with the flow's current velocity."""
+        """One outer (pseudo time) iteration of k and W with the flow's current velocity."""
         self._calls += 1
         if self._calls <= self.settings.frozen_iterations:
             self.last_update = {"dW": np.inf, "dk": np.inf}
@@ -414,6 +469,69 @@ class RANSSolver:
         floor = float(self._floor.value) * self.settings.release_factor
         self._floor.value = floor if floor > 1e-3 * self.nu else 0.0
         self._cfl.value = min(cfl, self.settings.cfl_max)
+        self._update(flow, self._steady_forms)
+
+    # -- physical time (unsteady RANS) -----------------------------------------------------
+
+    def start_time_integration(self) -> None:
+        """The current k and W are the initial condition of a time integration.
+
+        The turbulence counts as developed: what is left of the pseudo-time start's frozen
+        iterations and eddy-viscosity floor is dropped.
+        """
+        if self._levels is None:
+            self._levels = tuple(fem.Function(self.S1) for _ in range(4))
+            self._time_forms = self._transport_forms(unsteady=True)
+        for level, field in zip(self._levels, (self.k, self.W, self.k, self.W), strict=True):
+            level.x.array[:] = field.x.array
+        self._floor.value = 0.0
+        self._calls = max(self._calls, self.settings.frozen_iterations)
+        self._cfl.value = self.settings.cfl_max
+
+    def set_time_step(self, dt: float, bdf2: bool) -> None:
+        """The step to come: length ``dt`` [s], BDF2 (else BDF1), as the flow's."""
+        coeffs = (1.5, 2.0, -0.5) if bdf2 else (1.0, 1.0, 0.0)
+        for c, v in zip(self._bdf, coeffs, strict=True):
+            c.value = v
+        self._inv_dt.value = 1.0 / dt
+        self._dW_limit = np.full(len(self._dW.array), self.settings.max_dW)
+        self._dW_last = np.zeros(len(self._dW.array))
+
+    def _damp_oscillations(self, dW: np.ndarray) -> np.ndarray:
+        """The per-node bound of the W update in a time step: halved where it changed sign.
+
+        At the nodes upstream of a flat plate's leading edge, where k is at its floor and W
+        falls steeply towards the freestream, the clamped Newton step of W alternated between
+        +1 and -1 (a two-cycle, 40 iterations in the first step of SMALL_PLATE at dt 0.05 s);
+        halving the bound at each reversal lets the iteration settle where the update changes
+        sign. Nodes that do not oscillate keep ``max_dW``.
+        """
+        self._dW_limit[dW * self._dW_last < 0.0] *= 0.5
+        self._dW_last[:] = dW
+        return self._dW_limit
+
+    def step_in_time(self, flow) -> None:
+        """One iteration of k and W towards the end of the current time step."""
+        if self._levels is None:
+            raise RuntimeError("start_time_integration() before step_in_time()")
+        self._update(flow, self._time_forms)
+
+    def converged_in_step(self) -> bool:
+        """The last :meth:`step_in_time` changed k and W by less than ``step_rtol``."""
+        u, tol = self.last_update, self.settings.step_rtol
+        return u["dW"] < tol and u["dk"] < tol
+
+    def end_time_step(self) -> None:
+        """The step converged: k and W become the newest time level."""
+        k1, W1, k2, W2 = self._levels
+        k2.x.array[:], W2.x.array[:] = k1.x.array, W1.x.array
+        k1.x.array[:], W1.x.array[:] = self.k.x.array, self.W.x.array
+
+    # -- one update ---------------------------------------------------------------------------
+
+    def _update(self, flow, forms) -> None:
+        """One k solve and one clamped Newton step of W with ``forms``; sets last_update."""
+        ak, Lk, Fw, Jw = forms
         self.u_lag.interpolate(flow.velocity())
         self.k_n.x.array[:] = self.k.x.array
         self.W_n.x.array[:] = self.W.x.array
@@ -422,12 +540,12 @@ class RANSSolver:
         # k
         A, b = self._Ak, self._bk
         A.zeroEntries()
-        fem_petsc.assemble_matrix(A, self._ak, bcs=self._bcs_k)
+        fem_petsc.assemble_matrix(A, ak, bcs=self._bcs_k)
         A.assemble()
         with b.localForm() as bl:
             bl.set(0.0)
-        fem_petsc.assemble_vector(b, self._Lk)
-        fem_petsc.apply_lifting(b, [self._ak], bcs=[self._bcs_k])
+        fem_petsc.assemble_vector(b, Lk)
+        fem_petsc.apply_lifting(b, [ak], bcs=[self._bcs_k])
         b.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, self._bcs_k)
         self._solve(self._ksp_k, b, self.k.x.petsc_vec, "k")
@@ -440,16 +558,20 @@ class RANSSolver:
         x = self.W.x.petsc_vec
         with b.localForm() as bl:
             bl.set(0.0)
-        fem_petsc.assemble_vector(b, self._Fw)
-        fem_petsc.apply_lifting(b, [self._Jw], bcs=[self._bcs_W], x0=[x], alpha=-1.0)
+        fem_petsc.assemble_vector(b, Fw)
+        fem_petsc.apply_lifting(b, [Jw], bcs=[self._bcs_W], x0=[x], alpha=-1.0)
         b.ghostUpdate(PETSc.InsertMode.ADD, PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, self._bcs_W, x0=x, alpha=-1.0)
         A.zeroEntries()
-        fem_petsc.assemble_matrix(A, self._Jw, bcs=self._bcs_W, diag=1.0)
+        fem_petsc.assemble_matrix(A, Jw, bcs=self._bcs_W, diag=1.0)
         A.assemble()
         self._solve(self._ksp_w, b, self._dW, "ln omega")
         dW = self._dW.array
-        np.clip(dW, -self.settings.max_dW, self.settings.max_dW, out=dW)
+        if forms is self._time_forms:
+            dW_limit = self._damp_oscillations(dW)
+        else:
+            dW_limit = self.settings.max_dW
+        np.clip(dW, -dW_limit, dW_limit, out=dW)
         x.axpy(-1.0, self._dW)
         self.W.x.scatter_forward()
         comm = self.mesh.comm
@@ -493,14 +615,18 @@ class RANSSolver:
         return f"|dW|max {u['dW']:.2e} |dk|/|k| {u['dk']:.2e}"
 
     def snapshot(self) -> tuple:
-        """A copy of k, ln(omega), the lagged velocity and the floor."""
+        """A copy of k, ln(omega), the lagged velocity, the floor and the time levels."""
+        levels = None if self._levels is None else [f.x.array.copy() for f in self._levels]
         return (self.k.x.array.copy(), self.W.x.array.copy(), self.u_lag.x.array.copy(),
-                float(self._floor.value))
+                float(self._floor.value), levels)
 
     def restore(self, snap: tuple) -> None:
-        k, W, u, floor = snap
+        k, W, u, floor, levels = snap
         self.k.x.array[:], self.W.x.array[:], self.u_lag.x.array[:] = k, W, u
         self._floor.value = floor
+        if levels is not None and self._levels is not None:
+            for f, a in zip(self._levels, levels, strict=True):
+                f.x.array[:] = a
 
     def save_state(self):
         self._saved = self.snapshot()
