@@ -203,9 +203,9 @@ def test_a_stalled_section_solve_goes_on_to_the_same_flow():
 
 def test_an_unconverged_angle_is_marched_in_time_to_the_steady_flow(tmp_path):
     """`--unsteady-time`: the Re 1000 section at 4 deg, its steady solve cut at 5 pseudo
-    steps, marched 4 c/U in steps of 0.1 c/U, reaches the steady solve's CL within 1 % and
-    CD within 0.2 % (measured: 0.20575 against 0.2069, 0.124809 against 0.124806), with a
-    small spread over the second half (CL std 4e-5); the history is written."""
+    steps, marched 4 c/U in steps of 0.1 c/U, reaches the steady solve's CL within 0.5 % and
+    CD within 0.1 % (measured: 0.205749 against 0.206001, 0.1248095 against 0.1248085), with
+    a small spread over the second half (CL std 4e-5); the history is written."""
     run = subprocess.run(CMD + SMALL + ["--aoa", "4", "--max-it", "5", "--unsteady-time", "4",
                                         "--unsteady-dt", "0.1", "--out", str(tmp_path), "-q"],
                          capture_output=True, text=True)
@@ -216,8 +216,8 @@ def test_an_unconverged_angle_is_marched_in_time_to_the_steady_flow(tmp_path):
     steady = _re1000_section()
     assert steady.converge().converged
     reference = steady.coefficients()
-    assert float(row["CL"]) == pytest.approx(reference["CL"], rel=1e-2)
-    assert float(row["CD"]) == pytest.approx(reference["CD"], rel=2e-3)
+    assert float(row["CL"]) == pytest.approx(reference["CL"], rel=5e-3)
+    assert float(row["CD"]) == pytest.approx(reference["CD"], rel=1e-3)
     assert float(row["CL_std"]) < 1e-3
     with open(tmp_path / "unsteady" / "alpha_+04.00.csv") as f:
         history = list(csv.DictReader(f))

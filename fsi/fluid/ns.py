@@ -99,6 +99,9 @@ class FlowSettings:
         steady_atol: or when its norm is below this.
         steady_max_it: pseudo time steps of a steady solve.
         newton_rtol: relative residual tolerance of the Newton loop of a time step.
+        newton_stol: the step has also converged when the last Newton correction changed the
+            flow by less than this, relative (||dw|| / ||w||); 0: off. For unsteady RANS,
+            whose flow residual can stall above ``newton_rtol`` (see :meth:`advance`).
         newton_max_it: Newton iterations of a time step.
         lag_tau: evaluate tau_M with the previous iterate / time level (not differentiated:
             a more robust, inexact Newton for high-Reynolds starts).
@@ -146,6 +149,7 @@ class FlowSettings:
     steady_max_it: int = 200
     newton_rtol: float = 1e-8
     newton_max_it: int = 15
+    newton_stol: float = 0.0
     quadrature_degree: int = 0
     lag_tau: bool = False
     jacobian_lag: int = 1
@@ -171,6 +175,7 @@ class FlowSettings:
             "steady_max_it": (self.steady_max_it >= 1, ">= 1"),
             "newton_rtol": (0 < self.newton_rtol < 1, "(0, 1)"),
             "newton_max_it": (self.newton_max_it >= 1, ">= 1"),
+            "newton_stol": (0 <= self.newton_stol < 1, "[0, 1) (0: off)"),
             "quadrature_degree": (self.quadrature_degree >= 0, ">= 0 (0: 2 degree + 1)"),
             "jacobian_lag": (self.jacobian_lag >= 1, ">= 1 (1: a new Jacobian every step)"),
             "lagged_step": (self.lagged_step in ("chord", "krylov"), "chord|krylov"),
@@ -939,8 +944,9 @@ class IncompressibleFlow:
         iteration changed them by less than the model's ``step_rtol``: the segregated
         iteration then solves the implicit BDF equations of all fields together. The
         flow's residual then stops falling at what the k, W iterations leave (about 1e-8 on
-        the NACA 0016 section at Re 9.2e4, from 1e-2 to 1e-4 at the start of a step): use
-        ``newton_rtol`` about 1e-4, not the laminar default.
+        the NACA 0016 section at Re 9.2e4, from 1e-2 to 1e-4 at the start of a step, and
+        once at 1.2e-7 for 40 iterations): use ``newton_rtol`` about 1e-4, not the laminar
+        default, and ``newton_stol``.
 
         Raises:
             ConvergenceError: if Newton does not converge; the state is left at the last step.
@@ -954,23 +960,26 @@ class IncompressibleFlow:
         if turbulence is not None:
             turbulence.set_time_step(dt, bdf2)
         saved = self.snapshot()
-        r0, history = None, []
+        r0, history, change = None, [], np.inf  # change: ||dw|| / ||w|| of the last update
         flow_done = turbulence_done = False
         failure = ""
         for it in range(1, s.newton_max_it + 1):
             r = self._residual()
             r0 = r if r0 is None else r0
             history.append(r)
-            log.debug("flow t = %.5g Newton %d: |R| = %.3e%s", self.time + dt, it, r,
+            log.debug("flow t = %.5g Newton %d: |R| = %.3e, |dw|/|w| %.2e%s", self.time + dt,
+                      it, r, change,
                       "" if turbulence is None else " " + turbulence.residual_summary())
             if not np.isfinite(r):
                 break
-            flow_done = r <= s.newton_rtol * max(r0, 1e-300) or r < 1e-13
+            flow_done = r <= s.newton_rtol * max(r0, 1e-300) or r < 1e-13 or \
+                change < s.newton_stol
             turbulence_done = turbulence is None or (it > 1 and turbulence.converged_in_step())
             if it > 1 and flow_done and turbulence_done:
                 break
             try:
                 self._newton_update()
+                change = self.dw.norm() / max(self.w.x.petsc_vec.norm(), 1e-300)
                 if turbulence is not None:
                     turbulence.step_in_time(self)
             except ConvergenceError as exc:  # a failed linear solve, k or W not finite

@@ -34,6 +34,9 @@ UNSTEADY_NEWTON_RTOL = 1e-4
 """Newton tolerance of the flow in a time step of unsteady RANS: the segregated k, W iteration
 leaves the flow's residual at a floor near 1e-8 (NACA 0016 at Re 9.2e4, from 1e-2..1e-4 at a
 step's start); laminar steps keep the flow's own tolerance."""
+UNSTEADY_NEWTON_STOL = 1e-6
+"""And converged when a Newton correction changed the flow by less than this, relative: at
+12 deg one step stalled at |R| = 1.2e-7 for 40 iterations with k and W converged (dW 5e-7)."""
 UNSTEADY_NEWTON_MAX_IT = 40
 UNSTEADY_MIN_DT_FRACTION = 1.0 / 16.0
 """A time step that does not converge is halved, down to this fraction of the requested one."""
@@ -382,6 +385,7 @@ class SectionFlow:
         flow, settings = self.flow, self.flow.settings
         if flow.turbulence is not None:
             flow.settings = replace(settings, newton_rtol=UNSTEADY_NEWTON_RTOL,
+                                    newton_stol=UNSTEADY_NEWTON_STOL,
                                     newton_max_it=UNSTEADY_NEWTON_MAX_IT)
         dt, t, history, iterations = dt_c, 0.0, [], 0
         flow.start_unsteady()
