@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 CMD = [sys.executable, "-m", "fsi.cli", "polar"]
@@ -223,6 +224,34 @@ def test_an_unconverged_angle_is_marched_in_time_to_the_steady_flow(tmp_path):
         history = list(csv.DictReader(f))
     assert len(history) == 40 and float(history[-1]["t_c"]) == pytest.approx(4.0)
     assert (tmp_path / "unsteady" / "alpha_+04.00.png").stat().st_size > 0
+
+
+def test_a_failed_time_step_is_halved_and_a_hopeless_march_keeps_what_it_reached(
+        monkeypatch):
+    """SectionFlow.march: a step that does not converge is taken again at half the step; when
+    even 1/16 of the requested step fails, the march stops where it was and averages what it
+    reached (time steps 3 and 7 onwards made to fail)."""
+    from fsi.errors import ConvergenceError
+    from fsi.fluid.ns import IncompressibleFlow
+
+    section = _re1000_section(steady_max_it=5)
+    assert not section.converge().converged
+    advance, calls = IncompressibleFlow.advance, []
+
+    def advance_or_fail(self, dt):
+        calls.append(dt)
+        if len(calls) == 3 or len(calls) >= 7:
+            raise ConvergenceError("made to fail")
+        return advance(self, dt)
+
+    monkeypatch.setattr(IncompressibleFlow, "advance", advance_or_fail)
+    march = section.march(1.0, 0.1)
+    assert [h["dt_c"] for h in march["history"]] == pytest.approx([0.1, 0.1, 0.05, 0.05, 0.05])
+    assert len(calls) == 10  # 0.05 failed, then 0.025, 0.0125 and 0.00625 (= 0.1 / 16)
+    assert not march["complete"] and march["time_c"] == pytest.approx(0.35)
+    window = [h["CL"] for h in march["history"][1:]]  # t > 0.175: equal steps from 0.2 on
+    assert march["CL"] == pytest.approx(np.average(window, weights=[0.1, 0.05, 0.05, 0.05]))
+    assert section.flow.time == pytest.approx(0.35 * section.case.chord_m / section.case.speed)
 
 
 @pytest.mark.slow
