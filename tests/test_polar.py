@@ -109,7 +109,6 @@ def test_restart_after_a_failed_factorisation():
     failing on a KSP whose factorisation failed once, also for a good matrix. Laminar NACA
     0012 at Re 1000, 4 deg: the restarted solve converges to the CL of a fresh one (without
     the reset it failed at its first step: "linear solve failed")."""
-    import numpy as np
 
     from fsi.errors import ConvergenceError
 
@@ -303,7 +302,6 @@ def test_the_angle_after_a_failed_factorisation_converges(monkeypatch):
     angle starts from the last converged state with a reset solver. (Before, PETSc's MUMPS
     kept failing on the KSP of the failed factorisation: on the TMR mesh, 10 deg failed from
     the 0 deg flow at pseudo step 47 and 15 deg then failed at its first step.)"""
-    import numpy as np
     from mpi4py import MPI
 
     from fsi.fluid.airfoil import AirfoilMesh
@@ -336,8 +334,6 @@ def test_surface_distribution_integrates_to_the_forces():
     no C_f < 0; at 4 deg the suction side's trailing edge has C_f < 0 (measured 15 % of its
     length) and the stagnation point C_p > 1 (viscous, at Re 1000 measured 1.2)."""
     import math
-
-    import numpy as np
 
     from fsi.fluid.airfoil import AirfoilMesh
     from fsi.fluid.polar import PolarCase, SectionFlow
