@@ -384,7 +384,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.set_defaults(run=_solid)
 
-    p = sub.add_parser("polar", help="steady polar of a 2D section (CL, CD, CM against alpha)")
+    p = sub.add_parser("polar", help="polar of a 2D section (CL, CD, CM against alpha; steady, "
+                       "or time means with --unsteady-time)")
     p.add_argument("--profile", help="naca#### or a Selig .dat file (default naca0016)")
     p.add_argument("--chord", type=float, help="chord [m] (default 0.23)")
     p.add_argument("--speed", type=float, help="freestream speed [m/s] (default 0.40)")

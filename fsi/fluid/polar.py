@@ -3,7 +3,9 @@
 The mesh is built once; the angle of attack rotates the freestream (never the mesh), and each
 point starts from the converged previous one (warm start). Coefficients use the chord c and
 q = rho U^2 / 2; lift is normal to the freestream, drag along it, the pitching moment about the
-quarter chord is positive nose-up.
+quarter chord is positive nose-up. An angle whose steady solve does not converge can be
+marched in time instead (unsteady RANS, ``PolarCase.unsteady_time_c``), its row then holding
+time means.
 """
 
 import logging
@@ -368,7 +370,7 @@ class SectionFlow:
         Marches ``time_c`` convective times c/U in steps of ``dt_c`` c/U (BDF2, unsteady RANS
         with SST: :meth:`~fsi.fluid.ns.IncompressibleFlow.advance`). A step that does not
         converge is taken again at half the step (the BDF2 history restarted with a BDF1
-        step), down to ``UNSTEADY_MIN_DT_FRACTION`` of ``dt_c``; below that the march stops
+        step), and the march goes on with the halved step, down to ``UNSTEADY_MIN_DT_FRACTION`` of ``dt_c``; below that the march stops
         and keeps what it reached. The coefficients are averaged over the second half of the
         time reached, each step weighted by its length, with the farfield vortex held at the
         lift of the start.
