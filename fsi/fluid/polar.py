@@ -370,8 +370,9 @@ class SectionFlow:
         Marches ``time_c`` convective times c/U in steps of ``dt_c`` c/U (BDF2, unsteady RANS
         with SST: :meth:`~fsi.fluid.ns.IncompressibleFlow.advance`). A step that does not
         converge is taken again at half the step (the BDF2 history restarted with a BDF1
-        step), and the march goes on with the halved step, down to ``UNSTEADY_MIN_DT_FRACTION`` of ``dt_c``; below that the march stops
-        and keeps what it reached. The coefficients are averaged over the second half of the
+        step), and the march goes on with the halved step, down to
+        ``UNSTEADY_MIN_DT_FRACTION`` of ``dt_c``; below that the march stops and keeps what it
+        reached. The coefficients are averaged over the second half of the
         time reached, each step weighted by its length, with the farfield vortex held at the
         lift of the start.
 
