@@ -4,6 +4,8 @@ VENV  := .venv
 PY    := $(VENV)/bin/python
 MPIEXEC := $(VENV)/bin/mpiexec
 NP    ?= 2
+# pytest worker processes of the serial suite (pytest-xdist; 0: in this process)
+TEST_WORKERS ?= 2
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
@@ -33,17 +35,18 @@ demo: venv
 demo-solid: venv
 	$(PY) demos/soft_wing_morphing.py --out results/soft_wing_morphing
 
-# Serial suite (everything not slow), then the MPI-marked tests on $(NP) ranks.
+# Serial suite (everything not slow, spread over $(TEST_WORKERS) processes), then the
+# MPI-marked tests on $(NP) ranks.
 test: test-serial test-mpi
 
 test-serial: venv
-	$(PY) -m pytest -m "not slow" -q
+	$(PY) -m pytest -m "not slow" -q -n $(TEST_WORKERS)
 
 test-mpi: venv
 	$(MPIEXEC) -n $(NP) tests/rank0_output.sh $(PY) -m pytest -m "mpi and not slow" -q -p no:cacheprovider
 
 test-all: venv
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS)
 	$(MPIEXEC) -n $(NP) tests/rank0_output.sh $(PY) -m pytest -m mpi -q -p no:cacheprovider
 
 bench: venv
