@@ -256,6 +256,8 @@ def _couple(args) -> int:
         case.model = args.model
     if args.accelerator is not None:
         coupling.accelerator = args.accelerator
+    _override(case, {"max_flow_iterations": args.max_flow_it,
+                     "unsteady_time_c": args.unsteady_time, "unsteady_dt_c": args.unsteady_dt})
     case.__post_init__()
     coupling.__post_init__()
     records = run_couple(parts, args.out)
@@ -368,6 +370,13 @@ def _study(args) -> int:
     return 0 if all(o.status == "done" for o in outcomes) else 3
 
 
+def _unsteady_options(p, what: str, default_dt_c: float) -> None:
+    """``--unsteady-time`` (doing ``what``) and ``--unsteady-dt`` of a section flow command."""
+    p.add_argument("--unsteady-time", type=float, help=f"{what} (default 0: off)")
+    p.add_argument("--unsteady-dt", type=float, help="time step of that march [c/U], (0, 0.5] "
+                   f"(default {default_dt_c:g})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fsi`` argument parser."""
     parser = _Parser(prog="fsi", description=__doc__)
@@ -402,12 +411,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wall-law", help="strong (default: Dirichlet no-slip) | nitsche | "
                    "spalding (wall function)")
     p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 300)")
-    p.add_argument("--unsteady-time", type=float,
-                   help="march an angle whose steady solve does not converge in time for "
-                   "this many convective times c/U (unsteady RANS) and report the means over "
-                   "the second half (default 0: off)")
-    p.add_argument("--unsteady-dt", type=float, help="time step of that march [c/U], "
-                   "(0, 0.5] (default 0.01)")
+    _unsteady_options(p, "march an angle whose steady solve does not converge in time for "
+                      "this many convective times c/U (unsteady RANS) and report the means "
+                      "over the second half", 0.01)
     p.add_argument("--case", help="case file (TOML, tables [polar] and [mesh]); the resolved "
                    "case is written to OUT/case.toml with the results")
     p.add_argument("--out", required=True, help="results directory")
@@ -472,6 +478,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--inflation", help="inflations [mL] in [0, 120]: a,b,c or start:stop:step")
     p.add_argument("--model", help="sst (default) or laminar")
     p.add_argument("--accelerator", help="constant|aitken|iqn-ils (default iqn-ils)")
+    p.add_argument("--max-flow-it", type=int,
+                   help="pseudo time steps of a steady flow solve (default 300)")
+    _unsteady_options(p, "where a steady flow solve does not settle, march the flow this "
+                      "many convective times c/U and load the wing with the mean forces over "
+                      "the second half", 0.02)
     p.add_argument("--out", required=True, help="results directory")
     _common(p)
     p.set_defaults(run=_couple)

@@ -316,6 +316,8 @@ def test_bench_case_file_refuses_bad_input_and_is_written_back(tmp_path, capsys)
     ("couple", "speed_kn", 1.0, "couple.speed_kn"),          # a wrong unit is an unknown key
     ("couple", "colour", "red", "couple.colour"),
     ("couple", "inflation_mL", [0.0, 150.0], "couple.inflation_mL"),
+    ("couple", "unsteady_dt_c", 0.0, "couple.unsteady_dt_c"),
+    ("couple", "unsteady_time_c", 0.1, "couple.unsteady_time_c"),  # under 10 steps
     ("coupling", "accelerator", "anderson", "coupling.accelerator"),
     ("coupling", "omega", 0.0, "coupling.omega"),
     ("coupling", "max_iterations", 0, "coupling.max_iterations"),
@@ -412,6 +414,45 @@ def test_soft_wing_two_way_coupling(tmp_path):
         assert (tmp_path / name).stat().st_size > 0
     assert len(list((tmp_path / "profiles").glob("*.png"))) == 4  # profiles, C_p and C_f
     assert len(list((tmp_path / "profiles").glob("*_surface.csv"))) == 2
+
+
+def test_a_point_whose_flow_does_not_settle_is_coupled_on_its_time_mean(tmp_path):
+    """``fsi couple --max-flow-it 5 --unsteady-time 4``: the steady solves stop unconverged,
+    so every flow solve of the point is a march on the current shape and the wing is loaded by
+    its mean nodal forces. The laminar flow at Re 920 has a steady state, and the point coupled
+    on time means is the point coupled on steady solves: the same deformation and coefficients
+    to within what the march's second half leaves of its start (measured: the one-way C_L,
+    marched from 5 pseudo steps, 0.65 % low with a std of 1.7e-4; the settled two-way one,
+    std 1e-6, 0.2 % low: the dt term of the SUPG tau) and the flow's part of the deformation
+    to 2.3 %."""
+    import json
+
+    from fsi.cli import main
+    from fsi.config import write_case
+
+    parts = _laminar_wing_case()
+    parts["couple"].inflation_mL = [30.0]
+    parts["coupling"] = CouplingSettings(rel_tol=1e-5)
+    write_case(tmp_path / "wing.toml", parts)
+    runs = {"steady": [], "mean": ["--max-flow-it", "5", "--unsteady-time", "5",
+                                   "--unsteady-dt", "0.25"]}
+    for name, options in runs.items():
+        assert main(["couple", str(tmp_path / "wing.toml"), *options, "--out",
+                     str(tmp_path / name), "-q"]) == 0
+    steady, mean = (json.loads((tmp_path / name / "couple.json").read_text())["records"][0]
+                    for name in runs)
+    assert steady["converged"] and mean["converged"]
+    assert steady["two_way"]["flow"] == "steady"
+    assert mean["one_way"]["flow"] == mean["two_way"]["flow"] == "time mean"
+    assert mean["two_way"]["march_time_c"] == pytest.approx(5.0)
+    for key, rel in (("CL", 1e-2), ("CD", 2e-3)):
+        for side in ("one_way", "two_way"):
+            assert mean[side][key] == pytest.approx(steady[side][key], rel=rel)
+    # the flow's part of the deformation: the two-way minus the one-way TE deflection
+    lift_back = [r["two_way"]["te_dy_m"] - r["one_way"]["te_dy_m"] for r in (steady, mean)]
+    assert lift_back[0] > 1e-5  # 24 microns at this dynamic pressure
+    assert lift_back[1] == pytest.approx(lift_back[0], rel=0.05)
+    assert mean["two_way"]["CL_std"] < 1e-4 < mean["one_way"]["CL_std"]  # settled by then
 
 
 def test_time_windows_checkpoint_and_steady_fixed_point():

@@ -90,6 +90,12 @@ class CoupleCase:
         cd_tol: ... and CD less than this (at 0 deg CL is converged by symmetry at once while
             CD still drifts: without it, CD fell by 0.0007 between one-way and two-way at 0 deg
             and 0 mL on an unchanged shape, measured).
+        unsteady_time_c: if > 0, a flow solve whose steady iteration does not settle is a
+            time mean instead: the flow is marched on the fixed shape for this many
+            convective times c/U (unsteady RANS), and the structure is loaded by the mean
+            nodal forces over the second half (the coefficients are the means too). The
+            rest of that point's coupling iterations march as well. 0: off.
+        unsteady_dt_c: the time step of those marches [c/U].
     """
 
     speed_m_s: float = 0.40
@@ -102,6 +108,8 @@ class CoupleCase:
     max_flow_iterations: int = 300
     cl_tol: float = 1e-4
     cd_tol: float = 1e-5
+    unsteady_time_c: float = 0.0
+    unsteady_dt_c: float = 0.02
 
     def __post_init__(self):
         lo, hi = INFLATION_RANGE_ML
@@ -119,6 +127,10 @@ class CoupleCase:
             "max_flow_iterations": (self.max_flow_iterations >= 1, ">= 1"),
             "cl_tol": (self.cl_tol > 0, "> 0"),
             "cd_tol": (self.cd_tol > 0, "> 0"),
+            "unsteady_dt_c": (0 < self.unsteady_dt_c <= 0.5, "(0, 0.5] c/U"),
+            "unsteady_time_c": (self.unsteady_time_c == 0
+                                or self.unsteady_time_c >= 10 * self.unsteady_dt_c,
+                                f"0 (off) or >= 10 steps ({10 * self.unsteady_dt_c:g} c/U)"),
         })
 
 
@@ -161,10 +173,33 @@ class SoftWingFSI:
         self.flow = SectionFlow(polar, mesh_opts, comm, profile=self.section.profile(),
                                 soft_from_x_m=self.section.insert_x_over_c * c)
         self.motion = MeshMotion(self.flow.mesh, self.flow.tags, (SOFT_WALL,))
-        self.flow_interface = FlowInterface(self.flow.flow, self.motion, (SOFT_WALL,),
-                                            case.rho_kg_m3, steady=self.flow.converge)
+        self.flow_interface = FlowInterface(
+            self.flow.flow, self.motion, (SOFT_WALL,), case.rho_kg_m3, steady=self.flow.converge,
+            time_mean=self._time_mean if case.unsteady_time_c > 0 else None)
         self.wing = None
         self.driver = None
+
+    def _time_mean(self, nodal_forces) -> tuple[np.ndarray, dict]:
+        """March the flow on the current shape: the mean of ``nodal_forces()``, and the rest.
+
+        The mean is over the second half of the march; the rest is the march's result
+        (:meth:`~fsi.fluid.polar.SectionFlow.march`) without its history.
+
+        Raises:
+            ConvergenceError: if the march stopped before ``case.unsteady_time_c``.
+        """
+        case = self.case
+        log.info("alpha %g deg: the steady flow did not settle; marching %g c/U in steps of "
+                 "%g c/U for its time mean", self.flow.alpha, case.unsteady_time_c,
+                 case.unsteady_dt_c)
+        march = self.flow.march(case.unsteady_time_c, case.unsteady_dt_c, observe=nodal_forces)
+        if not march["complete"]:
+            raise ConvergenceError(f"flow: the unsteady march stopped at t = "
+                                   f"{march['time_c']:.4g} of {case.unsteady_time_c:g} c/U")
+        log.info("alpha %g deg: time mean CL %.4f +- %.4f, CD %.5f +- %.5f (%d steps, %d "
+                 "iterations)", self.flow.alpha, march["CL"], march["CL_std"], march["CD"],
+                 march["CD_std"], march["steps"], march["iterations"])
+        return march.pop("observed_mean"), {k: v for k, v in march.items() if k != "history"}
 
     def destroy(self) -> None:
         """Free the flow's and the mesh motion's PETSc solvers now (collective)."""
@@ -193,11 +228,19 @@ class SoftWingFSI:
         """The section's coefficients and where it separates.
 
         C_L, C_D (with its pressure and viscous parts), C_M, C_L/C_D, and the reversed-flow
-        fractions of the upper and lower surfaces.
+        fractions of the upper and lower surfaces; ``flow`` "steady", or "time mean" (then
+        the coefficients are the march's means, with ``CL_std`` and ``CD_std``, and the
+        reversed-flow fractions those at its end).
         """
         co = self.flow.coefficients()
+        extra = {"flow": "steady"}
+        if self.flow_interface.marching:
+            march = self.flow_interface.mean_summary
+            co = {k: march[k] for k in co}
+            extra = {"flow": "time mean", "CL_std": march["CL_std"], "CD_std": march["CD_std"],
+                     "march_time_c": march["time_c"], "march_steps": march["steps"]}
         return {**co, "CL_CD": co["CL"] / co["CD"] if co["CD"] else float("nan"),
-                **self.flow.reversed_flow()}
+                **self.flow.reversed_flow(), **extra}
 
     def run_point(self, alpha_deg: float, volume_mL: float) -> dict:
         """One-way and two-way results at one angle and inflation.
@@ -216,6 +259,7 @@ class SoftWingFSI:
             if not inflation.converged:
                 raise ConvergenceError(f"inflation to {pressure:g} Pa: {inflation.message}")
         self.driver.restart_from_structure()
+        self.flow_interface.try_steady_again()
         one_shape = self._shape()
         wall = self.driver.to_fluid.consistent(self.driver.x.reshape(-1, 2))
         cold = self.flow.at_freestream
@@ -230,6 +274,7 @@ class SoftWingFSI:
             log.warning("alpha %g, %g mL: the one-way flow from the previous shape's flow "
                         "failed (%s); again from uniform flow", alpha_deg, volume_mL, exc)
             self.flow.restart_from_freestream()
+            self.flow_interface.try_steady_again()
             self.flow_interface.solve(wall)
             one_shape["flow_restarted"] = True
         one = {**one_shape, **self._coefficients()}

@@ -44,6 +44,8 @@ UNSTEADY_MIN_DT_FRACTION = 1.0 / 16.0
 """A time step that does not converge is halved, down to this fraction of the requested one."""
 MAX_VORTEX_CL = 3.0
 """Lift coefficients beyond this (transients) do not update the farfield vortex."""
+VORTEX_STEPS = 10
+"""An unsteady march sets the farfield vortex to the mean lift of this many steps."""
 COLUMNS = ["alpha_deg", "CL", "CD", "CM", "converged", "iterations", "wall_time_s", "mode",
            "CL_std", "CD_std"]
 
@@ -364,7 +366,7 @@ class SectionFlow:
                          "separated": float(ds[cf[on][order] < 0].sum() / ds.sum())}
         return out
 
-    def march(self, time_c: float, dt_c: float) -> dict:
+    def march(self, time_c: float, dt_c: float, observe=None) -> dict:
         """Unsteady flow from the current state at the current angle; time-mean coefficients.
 
         Marches ``time_c`` convective times c/U in steps of ``dt_c`` c/U (BDF2, unsteady RANS
@@ -373,14 +375,23 @@ class SectionFlow:
         step), and the march goes on with the halved step, down to
         ``UNSTEADY_MIN_DT_FRACTION`` of ``dt_c``; below that the march stops and keeps what it
         reached. The coefficients are averaged over the second half of the
-        time reached, each step weighted by its length, with the farfield vortex held at the
-        lift of the start.
+        time reached, each step weighted by its length. The farfield vortex follows the mean
+        lift of the last ``VORTEX_STEPS`` steps (a march from a poor start, held at the
+        start's lift, biased a laminar section's mean C_L by 0.6 %, measured), and ends at the
+        mean lift.
+
+        Args:
+            time_c: time to march [c/U].
+            dt_c: time step [c/U].
+            observe: a callable returning an array after every step (the wall's nodal
+                forces of a coupling), averaged over the same window as the coefficients.
 
         Returns:
             the means of :meth:`coefficients`, their standard deviations ``CL_std``,
             ``CD_std``, ``CM_std``, ``time_c`` (reached), ``steps``, ``iterations`` (flow
-            Newton iterations in all), ``complete`` (the whole time was marched) and
-            ``history`` (t_c, dt_c and the coefficients after every step).
+            Newton iterations in all), ``complete`` (the whole time was marched),
+            ``history`` (t_c, dt_c and the coefficients after every step) and, with
+            ``observe``, ``observed_mean``.
         """
         from dataclasses import replace
 
@@ -390,7 +401,7 @@ class SectionFlow:
             flow.settings = replace(settings, newton_rtol=UNSTEADY_NEWTON_RTOL,
                                     newton_stol=UNSTEADY_NEWTON_STOL,
                                     newton_max_it=UNSTEADY_NEWTON_MAX_IT)
-        dt, t, history, iterations = dt_c, 0.0, [], 0
+        dt, t, history, iterations, observed = dt_c, 0.0, [], 0, []
         flow.start_unsteady()
         try:
             while t < time_c * (1 - 1e-9):
@@ -411,16 +422,28 @@ class SectionFlow:
                 iterations += report.iterations
                 co = self.coefficients()
                 history.append({"t_c": t, "dt_c": dt, **co})
+                if observe is not None:
+                    observed.append(np.array(observe(), dtype=float))
+                if self.case.vortex_farfield and len(history) % VORTEX_STEPS == 0:
+                    recent = float(np.mean([h["CL"] for h in history[-VORTEX_STEPS:]]))
+                    if abs(recent) <= MAX_VORTEX_CL:
+                        self.cl = recent
+                        flow.update_boundary_values()
                 log.info("alpha %+6.2f deg, t = %.4g c/U: CL %+.5f CD %.5f (%d it)",
                          self.alpha, t, co["CL"], co["CD"], report.iterations)
         finally:
             flow.settings = settings
         result = {"time_c": t, "steps": len(history), "iterations": iterations,
                   "complete": t >= time_c * (1 - 1e-9), "history": history}
-        window = [h for h in history if h["t_c"] > 0.5 * t]
+        in_window = [h["t_c"] > 0.5 * t for h in history]
+        window = [h for h, inside in zip(history, in_window, strict=True) if inside]
         if not window:
             return result
         weights = np.array([h["dt_c"] for h in window])
+        if observe is not None:
+            result["observed_mean"] = np.average(
+                np.array([o for o, inside in zip(observed, in_window, strict=True) if inside]),
+                axis=0, weights=weights)
         for key in window[0]:
             if key in ("t_c", "dt_c"):
                 continue
