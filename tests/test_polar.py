@@ -251,6 +251,17 @@ def test_a_failed_time_step_is_halved_and_a_hopeless_march_keeps_what_it_reached
     window = [h["CL"] for h in march["history"][1:]]  # t > 0.175: equal steps from 0.2 on
     assert march["CL"] == pytest.approx(np.average(window, weights=[0.1, 0.05, 0.05, 0.05]))
     assert section.flow.time == pytest.approx(0.35 * section.case.chord_m / section.case.speed)
+    # only the third fails: ten steps at half the step, then the requested one again
+    calls.clear()
+
+    def third_fails(self, dt):
+        return advance_or_fail(self, dt) if len(calls) < 3 else advance(self, dt)
+
+    monkeypatch.setattr(IncompressibleFlow, "advance", third_fails)
+    march = section.march(1.0, 0.1)
+    assert [h["dt_c"] for h in march["history"]] == pytest.approx([0.1] * 2 + [0.05] * 10
+                                                                  + [0.1] * 3)
+    assert march["complete"] and march["time_c"] == pytest.approx(1.0)
 
 
 @pytest.mark.slow

@@ -42,6 +42,9 @@ UNSTEADY_NEWTON_STOL = 1e-6
 UNSTEADY_NEWTON_MAX_IT = 40
 UNSTEADY_MIN_DT_FRACTION = 1.0 / 16.0
 """A time step that does not converge is halved, down to this fraction of the requested one."""
+UNSTEADY_REGROW_STEPS = 10
+"""After this many converged steps at a halved step the step is doubled again (up to the
+requested one): the 8 deg soft wing at 30 mL needed 0.005 c/U for two steps of a start."""
 MAX_VORTEX_CL = 3.0
 """Lift coefficients beyond this (transients) do not update the farfield vortex."""
 VORTEX_STEPS = 10
@@ -374,11 +377,11 @@ class SectionFlow:
         converge is taken again at half the step (the BDF2 history restarted with a BDF1
         step), and the march goes on with the halved step, down to
         ``UNSTEADY_MIN_DT_FRACTION`` of ``dt_c``; below that the march stops and keeps what it
-        reached. The coefficients are averaged over the second half of the
-        time reached, each step weighted by its length. The farfield vortex follows the mean
-        lift of the last ``VORTEX_STEPS`` steps (a march from a poor start, held at the
-        start's lift, biased a laminar section's mean C_L by 0.6 %, measured), and ends at the
-        mean lift.
+        reached. After ``UNSTEADY_REGROW_STEPS`` converged steps a halved step is doubled
+        again (a BDF1 step restarts the history), up to ``dt_c``. The coefficients are
+        averaged over the second half of the time reached, each step weighted by its length.
+        The farfield vortex follows the mean lift of every ``VORTEX_STEPS`` steps (a march
+        from a poor start must not keep that start's circulation) and ends at the mean lift.
 
         Args:
             time_c: time to march [c/U].
@@ -402,6 +405,7 @@ class SectionFlow:
                                     newton_stol=UNSTEADY_NEWTON_STOL,
                                     newton_max_it=UNSTEADY_NEWTON_MAX_IT)
         dt, t, history, iterations, observed = dt_c, 0.0, [], 0, []
+        since_change = 0  # converged steps since the step was last changed
         flow.start_unsteady()
         try:
             while t < time_c * (1 - 1e-9):
@@ -417,9 +421,11 @@ class SectionFlow:
                     log.warning("alpha = %g deg: time step not converged at t = %.4g c/U; "
                                 "halved to %.3g c/U", self.alpha, t, dt)
                     flow.start_unsteady()
+                    since_change = 0
                     continue
                 t += dt
                 iterations += report.iterations
+                since_change += 1
                 co = self.coefficients()
                 history.append({"t_c": t, "dt_c": dt, **co})
                 if observe is not None:
@@ -429,6 +435,12 @@ class SectionFlow:
                     if abs(recent) <= MAX_VORTEX_CL:
                         self.cl = recent
                         flow.update_boundary_values()
+                if dt < dt_c * (1 - 1e-9) and since_change >= UNSTEADY_REGROW_STEPS:
+                    dt = min(2 * dt, dt_c)
+                    log.info("alpha = %g deg: time step doubled to %.3g c/U at t = %.4g c/U",
+                             self.alpha, dt, t)
+                    flow.start_unsteady()
+                    since_change = 0
                 log.info("alpha %+6.2f deg, t = %.4g c/U: CL %+.5f CD %.5f (%d it)",
                          self.alpha, t, co["CL"], co["CD"], report.iterations)
         finally:
