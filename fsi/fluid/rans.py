@@ -496,6 +496,8 @@ class RANSSolver:
         self._inv_dt.value = 1.0 / dt
         self._dW_limit = np.full(len(self._dW.array), self.settings.max_dW)
         self._dW_last = np.zeros(len(self._dW.array))
+        self._k_relax = np.ones(len(self.k.x.array))
+        self._dk_last = np.zeros(len(self.k.x.array))
 
     def _damp_oscillations(self, dW: np.ndarray) -> np.ndarray:
         """The per-node bound of the W update in a time step: halved where it changed sign.
@@ -509,6 +511,19 @@ class RANSSolver:
         self._dW_limit[dW * self._dW_last < 0.0] *= 0.5
         self._dW_last[:] = dW
         return self._dW_limit
+
+    def _relax_k(self, dk: np.ndarray) -> np.ndarray:
+        """The per-node relaxation of the k update in a time step: halved where it changed sign.
+
+        On the 8 deg soft wing at 30 mL (dt 0.02 c/U, from its steady flow) the k update of
+        thousands of nodes alternated sign with a constant amplitude (2.4e-6 where k is
+        6e-3, over the suction side behind the rigid insert): a two-cycle of the segregated
+        flow / k iteration that kept the flow's Newton correction at 3e-6 and failed the
+        step. As for W (:meth:`_damp_oscillations`), the nodes that reverse are relaxed.
+        """
+        self._k_relax[dk * self._dk_last < 0.0] *= 0.5
+        self._dk_last[:] = dk
+        return self._k_relax
 
     def step_in_time(self, flow) -> None:
         """One iteration of k and W towards the end of the current time step."""
@@ -551,6 +566,9 @@ class RANSSolver:
         self._solve(self._ksp_k, b, self.k.x.petsc_vec, "k")
         self.k.x.scatter_forward()
         np.maximum(self.k.x.array, self.k_min, out=self.k.x.array)
+        if forms is self._time_forms:
+            proposed = self.k.x.array - self.k_n.x.array
+            self.k.x.array[:] = self.k_n.x.array + self._relax_k(proposed) * proposed
         for bc in self._bcs_k:  # the wall values again after the clip
             bc.set(self.k.x.array)
         # W: one Newton step, clamped
