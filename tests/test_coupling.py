@@ -417,7 +417,8 @@ def test_soft_wing_two_way_coupling(tmp_path):
 
 
 def test_a_point_whose_flow_does_not_settle_is_coupled_on_its_time_mean(tmp_path):
-    """``fsi couple --max-flow-it 5 --unsteady-time 4``: the steady solves stop unconverged,
+    """``fsi couple --max-flow-it 5 --unsteady-time 5 --unsteady-dt 0.25``: the steady solves
+    stop unconverged,
     so every flow solve of the point is a march on the current shape and the wing is loaded by
     its mean nodal forces. The laminar flow at Re 920 has a steady state, and the point coupled
     on time means is the point coupled on steady solves: the same deformation and coefficients

@@ -47,9 +47,8 @@ class FlowInterface:
         self.force_points = flow.wall_nodes(self.tags)[0].copy()
         self.motion_points = motion.wall_points()
         self.last_report = None
-        self.marching = False  # the static solves are time means (time_mean)
         self._mean_forces = None  # the nodal forces of the last solve if a time mean
-        self.mean_summary = None  # time_mean's summary of that march
+        self.mean_summary = None  # time_mean's summary of the last march of this point
 
     def solve(self, displacement: np.ndarray, dt: float | None = None) -> np.ndarray:
         """Move the walls to ``displacement`` (at :attr:`motion_points`), solve the flow.
@@ -75,7 +74,6 @@ class FlowInterface:
                 raise ConvergenceError(
                     f"flow: steady solve not converged after {report.iterations} iterations "
                     f"(|R| = {report.residual:.3e})")
-            self.marching = True
             self._mean_forces, self.mean_summary = self._time_mean(self.nodal_forces)
             self.last_report = report
             return self.forces()
@@ -100,19 +98,27 @@ class FlowInterface:
         """Nodal forces of the current (instantaneous) flow, (n, gdim) [N/m]."""
         return self.flow.nodal_forces(self.tags, self.rho)
 
+    @property
+    def marching(self) -> bool:
+        """The static solves are time means: ``time_mean`` was used since the last reset.
+
+        :meth:`try_steady_again` resets it.
+        """
+        return self.mean_summary is not None
+
     def try_steady_again(self) -> None:
         """The next static solve is steady again (a new coupled point)."""
-        self.marching = False
+        self.mean_summary = None
 
     def save_state(self) -> None:
         self.flow.save_state()
         self._saved_d = self.motion.state()
-        self._saved_mean = (self.marching, self._mean_forces, self.mean_summary)
+        self._saved_mean = (self._mean_forces, self.mean_summary)
 
     def restore_state(self) -> None:
         self.flow.restore_state()
         self.motion.set_state(self._saved_d)
-        self.marching, self._mean_forces, self.mean_summary = self._saved_mean
+        self._mean_forces, self.mean_summary = self._saved_mean
 
     def start_unsteady(self) -> None:
         """The current flow and mesh are the initial condition of a time integration."""

@@ -131,6 +131,17 @@ class RANSSettings:
         })
 
 
+def _halve_where_reversed(factor: np.ndarray, last: np.ndarray, update: np.ndarray):
+    """Halve ``factor`` where ``update`` has the opposite sign of ``last``; return it.
+
+    ``factor`` is a per-node bound or relaxation of a time step's updates; ``last`` becomes
+    ``update``.
+    """
+    factor[update * last < 0.0] *= 0.5
+    last[:] = update
+    return factor
+
+
 class RANSSolver:
     """k and ln(omega) on P1, coupled to an :class:`~fsi.fluid.ns.IncompressibleFlow`.
 
@@ -508,9 +519,7 @@ class RANSSolver:
         halving the bound at each reversal lets the iteration settle where the update changes
         sign. Nodes that do not oscillate keep ``max_dW``.
         """
-        self._dW_limit[dW * self._dW_last < 0.0] *= 0.5
-        self._dW_last[:] = dW
-        return self._dW_limit
+        return _halve_where_reversed(self._dW_limit, self._dW_last, dW)
 
     def _relax_k(self, dk: np.ndarray) -> np.ndarray:
         """The per-node relaxation of the k update in a time step: halved where it changed sign.
@@ -521,9 +530,7 @@ class RANSSolver:
         flow / k iteration that kept the flow's Newton correction at 3e-6 and failed the
         step. As for W (:meth:`_damp_oscillations`), the nodes that reverse are relaxed.
         """
-        self._k_relax[dk * self._dk_last < 0.0] *= 0.5
-        self._dk_last[:] = dk
-        return self._k_relax
+        return _halve_where_reversed(self._k_relax, self._dk_last, dk)
 
     def step_in_time(self, flow) -> None:
         """One iteration of k and W towards the end of the current time step."""
