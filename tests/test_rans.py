@@ -175,3 +175,23 @@ def test_unsteady_sst_decay_converges_at_second_order():
         for key in ("k_error", "omega_error"):
             assert np.log2(coarse[key] / fine[key]) > 1.8, (key, coarse[key], fine[key])
     assert runs[-1]["k_error"] < 2e-3
+
+
+def test_a_time_step_converges_on_its_residual_floor_only_far_below_its_start():
+    """The step criterion of unsteady RANS: a flow residual that stops falling (the floor the
+    segregated k, W iteration leaves) ends the step when it is below ``newton_stall_rtol``
+    of the step's start, not while it still falls and not at a floor above that. The
+    histories are those of a 0.02 c/U step of the 8 deg soft wing at 30 mL (4.1e-4 to a
+    9.3e-8 floor)."""
+    from fsi.fluid.ns import FlowSettings, newton_step_converged
+
+    tight = FlowSettings(degree=1, newton_rtol=1e-4)
+    stall = FlowSettings(degree=1, newton_rtol=1e-4, newton_stall_rtol=1e-3)
+    floor = [4.1e-4, 2.0e-5, 1.1e-6, 1.2e-7, 9.6e-8, 9.4e-8, 9.3e-8]
+    assert not newton_step_converged(floor, 3e-6, tight)
+    assert newton_step_converged(floor, 3e-6, stall)
+    falling = [4.1e-4, 2.0e-5, 1.1e-6, 4.0e-7, 1.9e-7, 9.3e-8]  # halves every iteration
+    assert not newton_step_converged(falling, 3e-6, stall)
+    high = [4.1e-4, 3.0e-6, 1.2e-6, 1.1e-6, 1.1e-6]  # a floor at 2.7e-3 of the start
+    assert not newton_step_converged(high, 3e-6, stall)
+    assert newton_step_converged(high[:1] + [3.0e-8], 3e-6, stall)  # newton_rtol reached

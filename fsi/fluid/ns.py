@@ -102,6 +102,11 @@ class FlowSettings:
         newton_stol: the step has also converged when the last Newton correction changed the
             flow by less than this, relative (||dw|| / ||w||); 0: off. For unsteady RANS,
             whose flow residual can stall above ``newton_rtol`` (see :meth:`advance`).
+        newton_stall_rtol: the step has also converged when the flow's residual stalled
+            (fell by less than half over ``NEWTON_STALL_ITERATIONS`` iterations) below this
+            times its value at the step's start; 0: off. For unsteady RANS, whose segregated
+            k, W iteration can leave the flow's residual at a floor above ``newton_rtol``
+            times a small start (see :meth:`advance`).
         newton_max_it: Newton iterations of a time step.
         lag_tau: evaluate tau_M with the previous iterate / time level (not differentiated:
             a more robust, inexact Newton for high-Reynolds starts).
@@ -150,6 +155,7 @@ class FlowSettings:
     newton_rtol: float = 1e-8
     newton_max_it: int = 15
     newton_stol: float = 0.0
+    newton_stall_rtol: float = 0.0
     quadrature_degree: int = 0
     lag_tau: bool = False
     jacobian_lag: int = 1
@@ -176,6 +182,7 @@ class FlowSettings:
             "newton_rtol": (0 < self.newton_rtol < 1, "(0, 1)"),
             "newton_max_it": (self.newton_max_it >= 1, ">= 1"),
             "newton_stol": (0 <= self.newton_stol < 1, "[0, 1) (0: off)"),
+            "newton_stall_rtol": (0 <= self.newton_stall_rtol < 1, "[0, 1) (0: off)"),
             "quadrature_degree": (self.quadrature_degree >= 0, ">= 0 (0: 2 degree + 1)"),
             "jacobian_lag": (self.jacobian_lag >= 1, ">= 1 (1: a new Jacobian every step)"),
             "lagged_step": (self.lagged_step in ("chord", "krylov"), "chord|krylov"),
@@ -301,6 +308,27 @@ PROGRESS_EVERY = 25
 
 MONITOR_WINDOW = 10
 """Iterations over which a monitored quantity must change by less than its tolerance."""
+
+NEWTON_STALL_ITERATIONS = 3
+"""A time step's flow residual has stalled when it fell by less than half over this many
+Newton iterations (``FlowSettings.newton_stall_rtol``)."""
+
+
+def newton_step_converged(history: list[float], change: float, s: FlowSettings) -> bool:
+    """Whether the flow's Newton iteration of a time step has converged.
+
+    ``history`` holds the residual norms |R| of the step so far (the first at its start, the
+    last the current one), ``change`` is ||dw|| / ||w|| of the last correction. Converged
+    when |R| fell by ``newton_rtol``, or is below 1e-13, or the correction is below
+    ``newton_stol``, or |R| stalled below ``newton_stall_rtol`` |R_0|: it fell by less than
+    half over the last ``NEWTON_STALL_ITERATIONS`` iterations.
+    """
+    r, r0 = history[-1], history[0]
+    stalled = len(history) > NEWTON_STALL_ITERATIONS and r <= s.newton_stall_rtol * r0 \
+        and r > 0.5 * history[-1 - NEWTON_STALL_ITERATIONS]
+    return r <= s.newton_rtol * max(r0, 1e-300) or r < 1e-13 or change < s.newton_stol \
+        or stalled
+
 
 OUTFLOW_CONE_COS = 0.97
 """The farfield is a do-nothing outlet where u . n > 0.97 |u| (within 14 deg of the flow)."""
@@ -946,7 +974,7 @@ class IncompressibleFlow:
         flow's residual then stops falling at what the k, W iterations leave (about 1e-8 on
         the NACA 0016 section at Re 9.2e4, from 1e-2 to 1e-4 at the start of a step, and
         once at 1.2e-7 for 40 iterations): use ``newton_rtol`` about 1e-4, not the laminar
-        default, and ``newton_stol``.
+        default, ``newton_stol`` and ``newton_stall_rtol``.
 
         Raises:
             ConvergenceError: if Newton does not converge; the state is left at the last step.
@@ -960,20 +988,18 @@ class IncompressibleFlow:
         if turbulence is not None:
             turbulence.set_time_step(dt, bdf2)
         saved = self.snapshot()
-        r0, history, change = None, [], np.inf  # change: ||dw|| / ||w|| of the last update
+        history, change = [], np.inf  # change: ||dw|| / ||w|| of the last update
         flow_done = turbulence_done = False
         failure = ""
         for it in range(1, s.newton_max_it + 1):
             r = self._residual()
-            r0 = r if r0 is None else r0
             history.append(r)
             log.debug("flow t = %.5g Newton %d: |R| = %.3e, |dw|/|w| %.2e%s", self.time + dt,
                       it, r, change,
                       "" if turbulence is None else " " + turbulence.residual_summary())
             if not np.isfinite(r):
                 break
-            flow_done = r <= s.newton_rtol * max(r0, 1e-300) or r < 1e-13 or \
-                change < s.newton_stol
+            flow_done = newton_step_converged(history, change, s)
             turbulence_done = turbulence is None or (it > 1 and turbulence.converged_in_step())
             if it > 1 and flow_done and turbulence_done:
                 break

@@ -39,6 +39,10 @@ step's start); laminar steps keep the flow's own tolerance."""
 UNSTEADY_NEWTON_STOL = 1e-6
 """And converged when a Newton correction changed the flow by less than this, relative: at
 12 deg one step stalled at |R| = 1.2e-7 for 40 iterations with k and W converged (dW 5e-7)."""
+UNSTEADY_NEWTON_STALL_RTOL = 1e-3
+"""And converged when the flow's residual stalled below this times its start: a step of the
+8 deg soft wing at 30 mL (0.02 c/U) starts at |R| 4.1e-4 and floors at 9.3e-8 (2.3e-4 of it,
+the steady solves there stop at 2-5e-7), k and W converged, the correction 3e-6."""
 UNSTEADY_NEWTON_MAX_IT = 40
 UNSTEADY_MIN_DT_FRACTION = 1.0 / 16.0
 """A time step that does not converge is halved, down to this fraction of the requested one."""
@@ -403,6 +407,7 @@ class SectionFlow:
         if flow.turbulence is not None:
             flow.settings = replace(settings, newton_rtol=UNSTEADY_NEWTON_RTOL,
                                     newton_stol=UNSTEADY_NEWTON_STOL,
+                                    newton_stall_rtol=UNSTEADY_NEWTON_STALL_RTOL,
                                     newton_max_it=UNSTEADY_NEWTON_MAX_IT)
         dt, t, history, iterations, observed = dt_c, 0.0, [], 0, []
         since_change = 0  # converged steps since the step was last changed
