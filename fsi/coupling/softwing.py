@@ -325,10 +325,13 @@ def run_couple(parts: dict, out, comm=MPI.COMM_WORLD) -> list[dict]:
         for volume in sorted(case.inflation_mL):
             try:
                 records.append(problem.run_point(alpha, volume))
+                marched = records[-1]["two_way"]["flow"] == "time mean"
                 write_surface(out / "profiles" / f"a{alpha:+05.1f}_v{volume:05.1f}_surface",
                               problem.flow.surface_distribution(),
                               f"soft wing, U = {case.speed_m_s:g} m/s, alpha {alpha:g} deg, "
-                              f"{volume:g} mL, two-way", comm)
+                              f"{volume:g} mL, two-way"
+                              f"{' (last step of the time-mean march)' if marched else ''}",
+                              comm)
             except ConvergenceError as exc:
                 log.error("alpha %g deg, %g mL stopped: %s", alpha, volume, exc)
                 records.append({"alpha_deg": float(alpha), "inflation_mL": float(volume),
