@@ -181,8 +181,8 @@ def test_a_time_step_converges_on_its_residual_floor_only_far_below_its_start():
     """The step criterion of unsteady RANS: a flow residual that stops falling (the floor the
     segregated k, W iteration leaves) ends the step when it is below ``newton_stall_rtol``
     of the step's start, not while it still falls and not at a floor above that. The
-    histories are those of a 0.02 c/U step of the 8 deg soft wing at 30 mL (4.1e-4 to a
-    9.3e-8 floor)."""
+    histories are modelled on a 0.02 c/U step of the 8 deg soft wing at 30 mL: its start
+    (4.1e-4) and floor (9.3e-8) were measured, the values between are illustrative."""
     from fsi.fluid.ns import FlowSettings, newton_step_converged
 
     tight = FlowSettings(degree=1, newton_rtol=1e-4)
