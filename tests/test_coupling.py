@@ -418,14 +418,13 @@ def test_soft_wing_two_way_coupling(tmp_path):
 
 def test_a_point_whose_flow_does_not_settle_is_coupled_on_its_time_mean(tmp_path):
     """``fsi couple --max-flow-it 5 --unsteady-time 5 --unsteady-dt 0.25``: the steady solves
-    stop unconverged,
-    so every flow solve of the point is a march on the current shape and the wing is loaded by
-    its mean nodal forces. The laminar flow at Re 920 has a steady state, and the point coupled
-    on time means is the point coupled on steady solves: the same deformation and coefficients
-    to within what the march's second half leaves of its start (measured: the one-way C_L,
-    marched from 5 pseudo steps, 0.65 % low with a std of 1.7e-4; the settled two-way one,
-    std 1e-6, 0.2 % low: the dt term of the SUPG tau) and the flow's part of the deformation
-    to 2.3 %."""
+    stop unconverged, so every flow solve of the point is a march on the current shape and
+    the wing is loaded by its mean nodal forces. The laminar flow at Re 920 has a steady
+    state, and the point coupled on time means is the point coupled on steady solves: the
+    same deformation and coefficients to within what the march's second half leaves of its
+    start (measured: the one-way C_L, marched from 5 pseudo steps, 0.65 % low with a std of
+    1.7e-4; the settled two-way one, std 1e-6, 0.2 % low: the dt term of the SUPG tau) and
+    the flow's part of the deformation to 2.3 %."""
     import json
 
     from fsi.cli import main
