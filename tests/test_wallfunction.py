@@ -7,12 +7,18 @@ import numpy as np
 import pytest
 import ufl
 from dolfinx import fem
+from dolfinx.fem import petsc as fem_petsc
 from mpi4py import MPI
 
 import fsi  # noqa: F401  (dolfinx_solver first)
 from fsi.errors import ParameterError
 from fsi.fluid.ns import FlowSettings, IncompressibleFlow, Inlet, Traction, Wall
-from fsi.fluid.wallfunction import friction_velocity, spalding_y_plus, wall_penalty
+from fsi.fluid.wallfunction import (
+    friction_velocity,
+    spalding_y_plus,
+    wall_penalty,
+    wall_penalty_log_slope,
+)
 
 
 @pytest.mark.parametrize("u_plus", [0.3, 4.0, 11.0, 20.0, 28.0])
@@ -29,6 +35,86 @@ def test_spalding_penalty_tends_to_the_laminar_one():
     nu, y = 1e-6, 1e-3
     tau = wall_penalty(np.array([0.0, 1e-7]), np.array([y, y]), nu)
     assert np.allclose(tau, nu / y, rtol=1e-6)
+
+
+@pytest.mark.parametrize("y_plus", [0.5, 5.0, 11.0, 30.0, 300.0])
+def test_penalty_slope_is_the_derivative_of_the_law(y_plus):
+    """d ln tau_B / d ln |u_t| against a central difference of :func:`wall_penalty`, from the
+    sublayer (slope 0: tau_B = nu / y) into the log layer."""
+    nu, y, u_star = 1e-6, 1e-3, y_plus * 1e-6 / 1e-3
+    u_plus = np.array([_u_plus_at(y_plus)])
+    slip, h = u_plus * u_star, 1e-5
+    tau = [wall_penalty(slip * (1 + e), np.array([y]), nu)[0] for e in (-h, h)]
+    expected = (math.log(tau[1]) - math.log(tau[0])) / (math.log(1 + h) - math.log(1 - h))
+    assert abs(wall_penalty_log_slope(u_plus)[0] - expected) < 1e-6
+    assert (wall_penalty_log_slope(u_plus)[0] < 1e-3) == (y_plus < 1)
+
+
+def _u_plus_at(y_plus: float) -> float:
+    """Spalding's u+ at y+ (bisection: the law gives y+ of u+)."""
+    lo, hi = 0.0, 60.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if spalding_y_plus(mid) > y_plus else (mid, hi)
+    return 0.5 * (lo + hi)
+
+
+def test_flow_jacobian_carries_the_wall_law_slope():
+    """The flow's Jacobian is the derivative of its residual with the Spalding penalty
+    re-evaluated: a central difference of the residual along a shear perturbation matches J dw.
+    Channel [0, 2] x [0, 1], nu 1e-5, u = (0.8 + y(1 - y), 0): the walls' slip 0.8 puts their
+    first cells at y+ 130 (log layer, slope 0.7); the perturbation (0.3 + y(1 - y), 0) is
+    uniform along each wall facet, where the law samples the slip at the midpoint. Measured:
+    J dw misses by 1e-10 of |dF| (5.6e-4 with the penalty held fixed in J: Picard on the law).
+    """
+    mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [2, 1]], [8, 4],
+                                         diagonal=dolfinx.mesh.DiagonalType.crossed)
+    mesh.topology.create_connectivity(1, 2)
+    facets = dolfinx.mesh.exterior_facet_indices(mesh.topology)
+    mid = dolfinx.mesh.compute_midpoints(mesh, 1, facets)
+    values = np.where(np.isclose(mid[:, 0], 0), 1, np.where(np.isclose(mid[:, 0], 2), 2, 3))
+    order = np.argsort(facets)
+    tags = dolfinx.mesh.meshtags(mesh, 1, facets[order], values[order].astype(np.int32))
+
+    def shear(base):
+        return lambda x: np.vstack([base + x[1] * (1 - x[1]), 0 * x[0]])
+
+    boundaries = [Inlet(1, shear(0.8)), Traction(2, ufl.as_vector((0.0, 0.0))), Wall(3, "spalding")]
+    flow = IncompressibleFlow(mesh, tags, 1e-5, boundaries, FlowSettings(degree=1))
+    state, direction = fem.Function(flow.V), fem.Function(flow.V)
+    state.interpolate(shear(0.8))
+    direction.interpolate(shear(0.3))
+    w0 = np.zeros_like(flow.w.x.array)
+    w0[flow._V_to_W] = state.x.array
+    dw = np.zeros_like(w0)
+    dw[flow._V_to_W] = direction.x.array
+
+    def residual(w):
+        flow.w.x.array[:] = w
+        flow.w.x.scatter_forward()
+        flow._residual()
+        return flow.b.array.copy()
+
+    eps = 1e-6
+    difference = (residual(w0 + eps * dw) - residual(w0 - eps * dw)) / (2 * eps)
+    residual(w0)
+    y_plus = flow.wall_y_plus
+    assert 100 < y_plus.min() and y_plus.max() < 200, y_plus
+    flow.A.zeroEntries()
+    fem_petsc.assemble_matrix(flow.A, flow.J, bcs=flow._bcs, diag=1.0)
+    flow.A.assemble()
+    x, Jdw = flow.A.createVecs()
+    x.array[:] = dw
+    flow.A.mult(x, Jdw)
+    newton = np.linalg.norm(Jdw.array - difference)
+    flow._wall_dtau.x.array[:] = 0.0  # the Picard Jacobian
+    flow.A.zeroEntries()
+    fem_petsc.assemble_matrix(flow.A, flow.J, bcs=flow._bcs, diag=1.0)
+    flow.A.assemble()
+    flow.A.mult(x, Jdw)
+    picard = np.linalg.norm(Jdw.array - difference)
+    assert newton < 1e-7 * np.linalg.norm(difference) and newton < 1e-4 * picard
+    flow.destroy()
 
 
 def test_wall_law_name_is_checked():

@@ -420,6 +420,8 @@ class IncompressibleFlow:
         self._tau_inv_dt = fem.Constant(mesh, PETSc.ScalarType(0.0))  # 1/dt in the taus
         self._body_force = body_force
         self._wall_tau, self._wall_facets = None, None
+        self._wall_dtau = None  # d tau_B / d|u_t| / |u_t| of a Spalding wall (Jacobian only)
+        self._wall_jacobian = []  # the law's slope terms of the Jacobian, per Spalding wall
         self.wall_y_plus = np.zeros(0)
         self._build_bcs()
         self._build_forms()
@@ -589,7 +591,10 @@ class IncompressibleFlow:
         self._F_ufl = F
         self.F = fem.form(F)
         self.F_reaction = self.F_reaction or self.F
-        self.J = fem.form(ufl.derivative(F, self.w))
+        J = ufl.derivative(F, self.w)
+        for term in self._wall_jacobian:
+            J += term
+        self.J = fem.form(J)
         # pressure force on walls (for the pressure/viscous split of the reaction force)
         self._ds = ds
         self._n = n
@@ -612,6 +617,13 @@ class IncompressibleFlow:
         symmetric :math:`\nu_e` terms outweighed the penalty: the SST flat plate on a y+ 50
         mesh diverged within 5 pseudo steps, and converged with :math:`\nu` in 49 (measured
         with version 0.3.0's k wall value).
+
+        The Spalding penalty :math:`\tau_t(|u - g|_t)` is a cell constant evaluated at the
+        facet midpoint before each residual; the Jacobian adds its slope,
+        :math:`\int \tau_t'/|u-g|_t\,((u-g)_t\cdot\delta u)((u-g)_t\cdot v)`, so that the
+        law is solved by Newton rather than by a fixed-point iteration whose factor is
+        :math:`-d\ln\tau_t/d\ln|u_t|` (-0.3 to -0.7 from y+ 11 to 65,
+        :mod:`fsi.fluid.wallfunction`).
         """
         g = self.mesh_velocity
         eps = ufl.sym
@@ -623,9 +635,14 @@ class IncompressibleFlow:
             tau_t = tau_n
         else:
             if self._wall_tau is None:
-                self._wall_tau = fem.Function(fem.functionspace(self.mesh, ("DG", 0)),
-                                              name="wall_penalty")
+                DG0 = fem.functionspace(self.mesh, ("DG", 0))
+                self._wall_tau = fem.Function(DG0, name="wall_penalty")
+                self._wall_dtau = fem.Function(DG0, name="wall_penalty_slope")
             tau_t = self._wall_tau
+            du_trial = ufl.split(ufl.TrialFunction(self.W))[0]
+            du_t = du - ufl.dot(du, n) * n
+            self._wall_jacobian.append(self._wall_dtau * ufl.dot(du_t, du_trial)
+                                       * ufl.dot(du_t, v) * ds)
         du_n = ufl.dot(du, n)
         cn = ufl.dot(c, n)
         nu_c = self.nu if wall.law == "spalding" else nu_e  # see the docstring
@@ -691,22 +708,28 @@ class IncompressibleFlow:
                 "u_star": friction_velocity(slip, y, self.nu)}
 
     def update_wall_law(self):
-        """Re-evaluate the Spalding penalty u_*^2/|u_t| from the current slip (lagged)."""
+        """Re-evaluate the Spalding penalty u_*^2/|u_t| and its slope from the current slip."""
         if self._wall_tau is None:
             return
-        from fsi.fluid.wallfunction import wall_penalty
+        from fsi.fluid.wallfunction import wall_penalty, wall_penalty_log_slope
 
         wf = self.wall_friction()
-        tau = wall_penalty(wf["slip"], wf["y"], self.nu, wf["u_star"])
+        slip, u_star = wf["slip"], wf["u_star"]
+        tau = wall_penalty(slip, wf["y"], self.nu, u_star)
+        u_plus = np.where(u_star > 0, slip / np.maximum(u_star, 1e-300), 0.0)
+        # d tau / d|u_t| / |u_t| = tau * (d ln tau / d ln |u_t|) / |u_t|^2
+        dtau = np.where(slip > 0, tau * wall_penalty_log_slope(u_plus)
+                        / np.maximum(slip, 1e-300) ** 2, 0.0)
         # a cell with several wall facets gets their mean (independent of the numbering)
         dofs = self._wall_tau.function_space.dofmap.list[wf["cells"], 0]
-        total = np.zeros(len(self._wall_tau.x.array))
         count = np.zeros(len(self._wall_tau.x.array))
-        np.add.at(total, dofs, tau)
         np.add.at(count, dofs, 1.0)
         hit = count > 0
-        self._wall_tau.x.array[hit] = total[hit] / count[hit]
-        self._wall_tau.x.scatter_forward()
+        for target, value in ((self._wall_tau, tau), (self._wall_dtau, dtau)):
+            total = np.zeros(len(target.x.array))
+            np.add.at(total, dofs, value)
+            target.x.array[hit] = total[hit] / count[hit]
+            target.x.scatter_forward()
         self.wall_y_plus = wf["y"] * wf["u_star"] / self.nu
 
     def wall_y_plus_summary(self) -> dict:

@@ -13,6 +13,17 @@ Given the slip speed |u_t| at a distance y from the wall, the friction velocity 
 the wall shear stress is :math:`\tau_w = u_*^2` (kinematic), and the penalty of a weakly imposed
 wall (Bazilevs et al. 2007, CMAME 196: 4853) is :math:`\tau_B = u_*^2 / |u_t|`, which tends to
 :math:`\nu / y` (the laminar Nitsche penalty) as :math:`y^+ \to 0`.
+
+The penalty grows with the slip: with :math:`g(u^+) = u^+ y^+(u^+) = y|u_t|/\nu` and
+:math:`\tau_B = |u_t| / u^{+2}`,
+
+.. math::
+    \frac{d\ln\tau_B}{d\ln|u_t|} = 1 - \frac{2 g}{u^+ g'(u^+)},
+
+0 in the viscous sublayer, 0.29 / 0.55 / 0.69 at y+ 11 / 24 / 65. A Newton iteration that
+holds :math:`\tau_B` fixed (Picard on the law) has this number, with a minus sign, as the
+contraction factor of its wall slip; the flow's Jacobian therefore carries the slope
+(:meth:`fsi.fluid.ns.IncompressibleFlow.update_wall_law`).
 """
 
 import numpy as np
@@ -46,6 +57,16 @@ def friction_velocity(u_t: np.ndarray, y: np.ndarray, nu: float) -> np.ndarray:
         lo = np.where(above, lo, mid)
     up = np.exp(0.5 * (lo + hi))
     return np.where(u_t > 0, u_t / up, 0.0)
+
+
+def wall_penalty_log_slope(u_plus: np.ndarray) -> np.ndarray:
+    """The slope d ln tau_B / d ln |u_t| of Spalding's law at fixed y, a function of u+."""
+    u_plus = np.asarray(u_plus, dtype=float)
+    k = KAPPA * u_plus
+    y_plus = spalding_y_plus(u_plus)
+    dy_plus = 1.0 + _EKB * KAPPA * (np.expm1(k) - k - k**2 / 2)
+    g, dg = u_plus * y_plus, y_plus + u_plus * dy_plus
+    return np.where(u_plus > 0, 1.0 - 2.0 * g / np.maximum(u_plus * dg, 1e-300), 0.0)
 
 
 def wall_penalty(u_t: np.ndarray, y: np.ndarray, nu: float,
