@@ -102,6 +102,15 @@ def test_wall_function_flat_plate_matches_tmr_on_coarse_first_cells(y1_m, ny):
     assert r["y_plus_max"] > 100
 
 
+@pytest.mark.parametrize("value", [0, 11, 2.0])
+def test_time_subiterations_are_checked(value):
+    from fsi.fluid.rans import RANSSettings
+
+    with pytest.raises(ParameterError, match="1..10") as err:
+        RANSSettings(time_subiterations=value)
+    assert err.value.name == "rans.time_subiterations"
+
+
 def test_wall_function_on_p2_velocities_is_refused():
     """The wall function is calibrated for P1 (P2 gave cf +124 % on the plate): refused."""
     with pytest.raises(ParameterError) as err:

@@ -1006,12 +1006,13 @@ class IncompressibleFlow:
         The boundary values are re-evaluated at the new time first if they are time
         dependent: update the callables and call :meth:`update_boundary_values` before.
 
-        With a RANS model (unsteady RANS) each Newton iteration of the flow is followed by one
-        iteration of k and W in the same time scheme (:meth:`RANSSolver.step_in_time`); the
-        step has converged when the flow's residual fell by ``newton_rtol`` and the last k, W
-        iteration changed them by less than the model's ``step_rtol``: the segregated
-        iteration then solves the implicit BDF equations of all fields together. The
-        flow's residual then stops falling at what the k, W iterations leave (about 1e-8 on
+        With a RANS model (unsteady RANS) each Newton iteration of the flow is followed by
+        iterations of k and W in the same time scheme (:meth:`RANSSolver.step_in_time`, 3 at
+        the held flow by default); the step has converged when the flow's residual fell by
+        ``newton_rtol`` and the first of those k, W iterations changed them by less than the
+        model's ``step_rtol``: the segregated iteration then solves the implicit BDF
+        equations of all fields together. The flow's residual stops falling at what the
+        k, W iterations leave (about 1e-8 on
         the NACA 0016 section at Re 9.2e4, from 1e-2 to 1e-4 at the start of a step, and
         once at 1.2e-7 for 40 iterations): use ``newton_rtol`` about 1e-4, not the laminar
         default, ``newton_stol`` and ``newton_stall_rtol``.

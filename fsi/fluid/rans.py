@@ -100,6 +100,13 @@ class RANSSettings:
             NACA 0016 section at Re 9.2e4 (33k-50k DOFs, steps of 0.01-0.05 c/U) the
             segregated iteration reaches 1e-4 in 5-25 iterations and then wanders between
             1e-6 and 1e-4 (the flow's residual at a floor near 1e-8).
+        time_subiterations: k and W iterations after each flow iteration of a time step
+            (with the flow held); ``step_rtol`` is judged on the first, the change the new
+            flow iterate caused. The segregated iteration of a step is limited by k and W
+            (their change falls by about 0.9 per flow iteration on the separated NACA 0016
+            at 12 deg): with 3 the step of 0.01 c/U there met the tolerances in 6 flow
+            iterations instead of 12, 7.0 s instead of 10.1 s (a k and W iteration costs a
+            quarter of a flow iteration).
     """
 
     C_I: float = 4.0
@@ -114,6 +121,7 @@ class RANSSettings:
     release_factor: float = 0.85
     linear_solver: str = "lu"
     step_rtol: float = 1e-4
+    time_subiterations: int = 3
 
     def __post_init__(self):
         check_ranges("rans", self, {
@@ -128,6 +136,8 @@ class RANSSettings:
             "release_factor": (0 <= self.release_factor < 1, "[0, 1)"),
             "linear_solver": (self.linear_solver in LINEAR_SOLVERS, "|".join(LINEAR_SOLVERS)),
             "step_rtol": (0 < self.step_rtol < 1, "(0, 1)"),
+            "time_subiterations": (isinstance(self.time_subiterations, int)
+                                   and 1 <= self.time_subiterations <= 10, "1..10"),
         })
 
 
@@ -534,10 +544,19 @@ class RANSSolver:
         return _halve_where_reversed(self._k_relax, self._dk_last, dk)
 
     def step_in_time(self, flow) -> None:
-        """One iteration of k and W towards the end of the current time step."""
+        """Iterations of k and W towards the end of the current time step, at the held flow.
+
+        ``settings.time_subiterations`` of them; :attr:`last_update` is the first one's
+        change (the change the flow's last iterate caused), which the step's convergence test
+        reads.
+        """
         if self._levels is None:
             raise RuntimeError("start_time_integration() before step_in_time()")
         self._update(flow, self._time_forms)
+        first = self.last_update
+        for _ in range(self.settings.time_subiterations - 1):
+            self._update(flow, self._time_forms)
+        self.last_update = first
 
     def converged_in_step(self) -> bool:
         """The last :meth:`step_in_time` changed k and W by less than ``step_rtol``."""
