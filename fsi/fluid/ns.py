@@ -621,9 +621,9 @@ class IncompressibleFlow:
         The Spalding penalty :math:`\tau_t(|u - g|_t)` is a cell constant evaluated at the
         facet midpoint before each residual; the Jacobian adds its slope,
         :math:`\int \tau_t'/|u-g|_t\,((u-g)_t\cdot\delta u)((u-g)_t\cdot v)`, so that the
-        law is solved by Newton rather than by a fixed-point iteration whose factor is
-        :math:`-d\ln\tau_t/d\ln|u_t|` (-0.3 to -0.7 from y+ 11 to 65,
-        :mod:`fsi.fluid.wallfunction`).
+        law is solved by Newton rather than by a fixed-point iteration whose factor, where
+        the law dominates, is :math:`-d\ln\tau_t/d\ln|u_t|` (-0.3 to -0.7 from y+ 11 to
+        65, :mod:`fsi.fluid.wallfunction`).
         """
         g = self.mesh_velocity
         eps = ufl.sym

@@ -21,9 +21,9 @@ The penalty grows with the slip: with :math:`g(u^+) = u^+ y^+(u^+) = y|u_t|/\nu`
     \frac{d\ln\tau_B}{d\ln|u_t|} = 1 - \frac{2 g}{u^+ g'(u^+)},
 
 0 in the viscous sublayer, 0.29 / 0.55 / 0.69 at y+ 11 / 24 / 65. A Newton iteration that
-holds :math:`\tau_B` fixed (Picard on the law) has this number, with a minus sign, as the
-contraction factor of its wall slip; the flow's Jacobian therefore carries the slope
-(:meth:`fsi.fluid.ns.IncompressibleFlow.update_wall_law`).
+holds :math:`\tau_B` fixed (Picard on the law) contracts the wall slip by this number with a
+minus sign where the law's term dominates the near-wall equations; the flow's Jacobian
+therefore carries the slope (:meth:`fsi.fluid.ns.IncompressibleFlow.update_wall_law`).
 """
 
 import numpy as np
