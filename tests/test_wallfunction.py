@@ -67,14 +67,7 @@ def test_flow_jacobian_carries_the_wall_law_slope():
     uniform along each wall facet, where the law samples the slip at the midpoint. Measured:
     J dw misses by 1e-10 of |dF| (5.6e-4 with the penalty held fixed in J: Picard on the law).
     """
-    mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [2, 1]], [8, 4],
-                                         diagonal=dolfinx.mesh.DiagonalType.crossed)
-    mesh.topology.create_connectivity(1, 2)
-    facets = dolfinx.mesh.exterior_facet_indices(mesh.topology)
-    mid = dolfinx.mesh.compute_midpoints(mesh, 1, facets)
-    values = np.where(np.isclose(mid[:, 0], 0), 1, np.where(np.isclose(mid[:, 0], 2), 2, 3))
-    order = np.argsort(facets)
-    tags = dolfinx.mesh.meshtags(mesh, 1, facets[order], values[order].astype(np.int32))
+    mesh, tags = _channel(4)
 
     def shear(base):
         return lambda x: np.vstack([base + x[1] * (1 - x[1]), 0 * x[0]])
@@ -100,19 +93,19 @@ def test_flow_jacobian_carries_the_wall_law_slope():
     residual(w0)
     y_plus = flow.wall_y_plus
     assert 100 < y_plus.min() and y_plus.max() < 200, y_plus
-    flow.A.zeroEntries()
-    fem_petsc.assemble_matrix(flow.A, flow.J, bcs=flow._bcs, diag=1.0)
-    flow.A.assemble()
-    x, Jdw = flow.A.createVecs()
-    x.array[:] = dw
-    flow.A.mult(x, Jdw)
-    newton = np.linalg.norm(Jdw.array - difference)
+    def miss():
+        """|J dw - the central difference| with the flow's current Jacobian."""
+        flow.A.zeroEntries()
+        fem_petsc.assemble_matrix(flow.A, flow.J, bcs=flow._bcs, diag=1.0)
+        flow.A.assemble()
+        x, Jdw = flow.A.createVecs()
+        x.array[:] = dw
+        flow.A.mult(x, Jdw)
+        return np.linalg.norm(Jdw.array - difference)
+
+    newton = miss()
     flow._wall_dtau.x.array[:] = 0.0  # the Picard Jacobian
-    flow.A.zeroEntries()
-    fem_petsc.assemble_matrix(flow.A, flow.J, bcs=flow._bcs, diag=1.0)
-    flow.A.assemble()
-    flow.A.mult(x, Jdw)
-    picard = np.linalg.norm(Jdw.array - difference)
+    picard = miss()
     assert newton < 1e-7 * np.linalg.norm(difference) and newton < 1e-4 * picard
     flow.destroy()
 
@@ -131,8 +124,8 @@ def _poiseuille(n: int, degree: int, law: str):
     return math.sqrt(fem.assemble_scalar(fem.form(ufl.inner(u - ue, u - ue) * ufl.dx)))
 
 
-def _poiseuille_flow(n: int, degree: int, law: str):
-    """Channel [0, 2] x [0, 1], nu 0.1: parabolic inlet, exact traction at the outlet."""
+def _channel(n: int):
+    """[0, 2] x [0, 1], 2n x n crossed cells; facet tags 1 inlet (x = 0), 2 outlet, 3 walls."""
     mesh = dolfinx.mesh.create_rectangle(MPI.COMM_SELF, [[0, 0], [2, 1]], [2 * n, n],
                                          diagonal=dolfinx.mesh.DiagonalType.crossed)
     mesh.topology.create_connectivity(1, 2)
@@ -140,7 +133,12 @@ def _poiseuille_flow(n: int, degree: int, law: str):
     mid = dolfinx.mesh.compute_midpoints(mesh, 1, facets)
     values = np.where(np.isclose(mid[:, 0], 0), 1, np.where(np.isclose(mid[:, 0], 2), 2, 3))
     order = np.argsort(facets)
-    tags = dolfinx.mesh.meshtags(mesh, 1, facets[order], values[order].astype(np.int32))
+    return mesh, dolfinx.mesh.meshtags(mesh, 1, facets[order], values[order].astype(np.int32))
+
+
+def _poiseuille_flow(n: int, degree: int, law: str):
+    """Channel [0, 2] x [0, 1], nu 0.1: parabolic inlet, exact traction at the outlet."""
+    mesh, tags = _channel(n)
     nu = 0.1
 
     def exact(x):
