@@ -282,7 +282,7 @@ def _polar(args) -> int:
                  "reynolds": args.reynolds, "nu_m2_s": args.nu, "model": args.model,
                  "closed_te": args.closed_te, "max_iterations": args.max_it,
                  "wall_law": args.wall_law, "unsteady_time_c": args.unsteady_time,
-                 "unsteady_dt_c": args.unsteady_dt,
+                 "unsteady_dt_c": args.unsteady_dt, "velocity_degree": args.velocity_degree,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(polar, overrides)
     _override(mesh, {"farfield_chords": args.farfield, "y_plus": args.y_plus,
@@ -305,7 +305,7 @@ def _glider(args) -> int:
                  "scale": args.scale, "max_iterations": args.max_it, "cfl_max": args.cfl_max,
                  "half": None if args.full is None else not args.full,
                  "out_of_core": args.out_of_core, "linear_solver": args.linear_solver,
-                 "checkpoint_every": args.checkpoint_every,
+                 "checkpoint_every": args.checkpoint_every, "grad_div": args.grad_div,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(case, overrides)
     _override(glider, {"span_m": args.span, "chord_m": args.chord,
@@ -410,6 +410,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "above 5 use --wall-law spalding)")
     p.add_argument("--wall-law", help="strong (default: Dirichlet no-slip) | nitsche | "
                    "spalding (wall function)")
+    p.add_argument("--velocity-degree", type=int, help="2 (default: P2-P1) or 1 (P1-P1, as "
+                   "the glider; SST with --wall-law spalding needs it)")
     p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 300)")
     _unsteady_options(p, "march an angle whose steady solve does not converge in time for "
                       "this many convective times c/U (unsteady RANS) and report the means "
@@ -443,6 +445,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 200)")
     p.add_argument("--cfl-max", type=float, help="pseudo-time CFL cap, >= 2 (default 100; "
                    "10-20 where the default diverges)")
+    p.add_argument("--grad-div", type=float, help="grad-div factor c_C of the P1 flow, >= 0 "
+                   "(default 5; 0 removes the P1 locking but the coarse polar then converges only "
+                   "in part, README)")
     p.add_argument("--out-of-core", action=argparse.BooleanOptionalAction, default=None,
                    help="keep the flow's LU factors on disk (MUMPS, $MUMPS_OOC_TMPDIR or "
                    "/tmp): same numbers, under half the memory; for the fine preset")

@@ -64,7 +64,7 @@ def test_domain_smaller_than_the_papers_is_refused(key):
 def test_glider_cli_bad_input_exit_2(tmp_path):
     for args in (["--span", "-1"], ["--aoa", "-30,0"], ["--preset", "huge"],
                  ["--speed", "0"], ["--cfl-max", "1"], ["--linear-solver", "ilu", "--out-of-core"],
-                 ["--checkpoint-every", "-1"],
+                 ["--checkpoint-every", "-1"], ["--grad-div", "-1"],
                  ["--preset", "tiny", "--aoa", "0", "--start-from", str(tmp_path / "none")]):
         r = subprocess.run([sys.executable, "-m", "fsi.cli", "glider", "polar", *args,
                             "--out", str(tmp_path)], capture_output=True, text=True)
@@ -142,11 +142,16 @@ def test_wall_distance_3d_on_a_box_mesh():
 
 
 def test_equal_order_p1_rates():
-    """P1-P1 with SUPG/PSPG/grad-div at Re 100: velocity L2 2, H1 >= 1, pressure L2 >= 1.4."""
+    """P1-P1 with SUPG/PSPG at Re 100, grad-div off (P1_GRAD_DIV, as the P1 sections and
+    the plate): the optimal rates, velocity L2 2, H1 1, pressure L2 2 (measured 2.01 / 1.00 /
+    2.01 between 32 and 64 cells), and a velocity error at 64 cells under 0.003 (measured
+    0.0017; with the glider's grad-div factor 5 the P1 velocity locks: 0.0128, rates 1.9 /
+    1.3 / 1.9)."""
     runs = [manufactured(n, degree=1, comm=MPI.COMM_SELF) for n in (16, 32, 64)]
     assert all(r["converged"] for r in runs)
     rate = {k: np.log2(runs[-2][k] / runs[-1][k]) for k in ("u_L2", "u_H1", "p_L2")}
-    assert rate["u_L2"] > 1.8 and rate["u_H1"] > 1.0 and rate["p_L2"] > 1.4, rate
+    assert rate["u_L2"] > 1.9 and rate["u_H1"] > 0.95 and rate["p_L2"] > 1.9, rate
+    assert runs[-1]["u_L2"] < 0.003, runs[-1]
 
 
 def _tiny_case(**kw) -> GliderCase:

@@ -69,6 +69,31 @@ def test_laminar_polar_contract(tmp_path):
     assert case["mesh"]["farfield_chords"] == 20 and len(case["results"]["CL"]) == 2
 
 
+def test_p1_section_flow_agrees_with_taylor_hood():
+    """The glider's P1-P1 (PSPG) discretisation on the section, against P2-P1 on the same
+    Re 1000 mesh (120 cells per side) at 4 deg: C_L and C_D within 2 % and the pressure part
+    of C_D within 0.004 (measured +0.6 %, -0.5 %, +0.0024). With the Taylor-Hood grad-div
+    factor 5 instead of P1_GRAD_DIV the P1 flow locks: C_L +5.4 %, pressure part +0.021."""
+    import dataclasses
+
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    base = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     model="laminar", aoa_deg=[4.0])
+    row = {}
+    for degree in (1, 2):
+        flow = SectionFlow(dataclasses.replace(base, velocity_degree=degree),
+                           AirfoilMesh(farfield_chords=20, surface_cells=120), MPI.COMM_SELF)
+        row[degree] = flow.solve(4.0)
+        assert row[degree]["converged"]
+    assert row[1]["CL"] == pytest.approx(row[2]["CL"], rel=0.02)
+    assert row[1]["CD"] == pytest.approx(row[2]["CD"], rel=0.02)
+    assert row[1]["CD_pressure"] == pytest.approx(row[2]["CD_pressure"], abs=0.004)
+
+
 def test_case_file_is_read_and_checked(tmp_path):
     """A case file sets the polar; an unknown key is refused naming it (exit 2)."""
     bad = tmp_path / "bad.toml"
@@ -87,6 +112,8 @@ def test_case_file_is_read_and_checked(tmp_path):
     (["--model", "k-epsilon"], "model"),
     (["--unsteady-dt", "1"], "unsteady_dt_c"),
     (["--unsteady-time", "0.05"], "unsteady_time_c"),
+    (["--velocity-degree", "3"], "velocity_degree"),
+    (["--model", "sst", "--wall-law", "spalding"], "velocity_degree"),
 ])
 def test_bad_input_is_refused(tmp_path, args, name):
     run = subprocess.run(CMD + SMALL + args + ["--out", str(tmp_path)], capture_output=True,
@@ -319,6 +346,34 @@ def test_tmr_naca0012_sst(tmp_path):
         if alpha:
             assert abs(rows[alpha]["CL"] / ref["CL"][key] - 1) < 0.03, rows[alpha]
         assert abs(rows[alpha]["CD"] / ref["CD"][key] - 1) < 0.10, rows[alpha]
+
+
+@pytest.mark.slow
+def test_tmr_naca0012_with_the_wall_function(tmp_path):
+    """TMR's NACA 0012 (SST, Re 6e6) on P1 with the first cell at y+ 50 (170 cells per side,
+    40 122 DOFs; about 4 minutes on one core): with Spalding walls C_D(0) within 15 % of
+    CFL3D and C_L(10 deg) within 5 % (measured -11.7 % and -3.4 %; C_D(10) +27 %), where
+    strong no-slip on the same mesh loses 32 % of C_D(0)."""
+    import dataclasses
+
+    from mpi4py import MPI
+
+    from fsi.data import benchmarks
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import run_polar, tmr_naca0012
+
+    ref = benchmarks()["nasa_tmr"]["naca0012_sst"]
+    case, _ = tmr_naca0012([0.0, 10.0])
+    mesh = AirfoilMesh(surface_cells=170, y_plus=50.0)
+    wf, strong = {}, {}
+    for law, alpha, rows in (("spalding", 0.0, wf), ("spalding", 10.0, wf),
+                             ("strong", 0.0, strong)):  # each from uniform flow
+        run = dataclasses.replace(case, wall_law=law, velocity_degree=1, aoa_deg=[alpha])
+        rows[alpha] = run_polar(run, tmp_path / f"{law}{alpha:g}", mesh, MPI.COMM_SELF)[0]
+    assert wf[0.0]["converged"] and wf[10.0]["converged"] and strong[0.0]["converged"]
+    assert abs(wf[0.0]["CD"] / ref["CD"]["0"] - 1) < 0.15, wf[0.0]
+    assert abs(wf[10.0]["CL"] / ref["CL"]["10"] - 1) < 0.05, wf[10.0]
+    assert strong[0.0]["CD"] < 0.8 * ref["CD"]["0"] < wf[0.0]["CD"], strong[0.0]
 
 
 def test_mesh_study_order_and_limit_of_a_manufactured_sequence():

@@ -93,8 +93,8 @@ def test_wall_function_omega_follows_the_log_and_the_viscous_layer():
 def test_wall_function_flat_plate_matches_tmr_on_coarse_first_cells(y1_m, ny):
     """SST with the wall function on P1 (Spalding's law at y = h_n, omega at the wall node
     from the law's u_*, k of zero wall flux): cf(0.97) within 10 % of TMR's 0.00269 with first
-    cells 130 and 520 times the y1 of the resolved plate (y+ of the law 160 and 570; measured
-    -6.4 and -7.3 %)."""
+    cells 130 and 520 times the y1 of the resolved plate (y+ of the law 160 and 590; measured
+    -6.6 and -8.0 % with P1_GRAD_DIV, -6.4 and -7.3 % with the Taylor-Hood factor 50)."""
     r = flat_plate(PlateMesh(nx_plate=48, nx_up=16, ny=ny, y1_m=y1_m), comm=MPI.COMM_SELF,
                    wall_law="spalding", degree=1)
     assert r["converged"]

@@ -26,6 +26,7 @@ from mpi4py import MPI
 from fsi.data import benchmarks
 from fsi.errors import ParameterError
 from fsi.fluid.ns import (
+    P1_GRAD_DIV,
     FlowSettings,
     IncompressibleFlow,
     Inlet,
@@ -79,7 +80,9 @@ def manufactured(n: int, nu: float = 0.01, degree: int = 2, comm=MPI.COMM_WORLD)
     n_vec = ufl.as_vector((1.0, 0.0))
     flow = IncompressibleFlow(
         mesh, tags, nu, [Inlet(1, exact_u), Traction(2, sigma * n_vec)],
-        FlowSettings(degree=degree, cfl_initial=1e3), body_force=f)
+        FlowSettings(degree=degree, cfl_initial=1e3,
+                     grad_div=P1_GRAD_DIV if degree == 1 else FlowSettings.grad_div),
+        body_force=f)
     # Re = 100 has more than one steady state on coarse meshes: start from the interpolant
     # of the manufactured one (this tests the discretisation, not the globalisation)
     u0 = fem.Function(flow.V)

@@ -83,7 +83,8 @@ class FlowSettings:
             PSPG (needs ``supg``).
         supg: streamline-upwind/Petrov-Galerkin stabilisation on the momentum equation.
         C_I: inverse-estimate constant in tau_M (36 for quadratic elements).
-        grad_div: factor c_C of tau_C = c_C / (tau_M tr G); 0 switches grad-div off.
+        grad_div: factor c_C of tau_C = c_C / (tau_M tr G); 0 switches grad-div off. The
+            default suits Taylor-Hood; P1-P1 flows want :data:`P1_GRAD_DIV` (0).
         backflow_beta: backflow stabilisation factor beta on outlets, in [0, 2].
         cfl_initial: first pseudo-time CFL number of a steady solve (> 0).
         cfl_growth: factor applied to the CFL number after each pseudo step (>= 1).
@@ -305,6 +306,16 @@ class StepReport:
     continuation_diverged: bool = False
     """The continuation diverged: the report and the state are the stalled solve's."""
 
+
+P1_GRAD_DIV = 0.0
+"""grad-div factor c_C of P1-P1 flows (the glider, P1 sections, the wall-function plate).
+With P1 velocities the grad-div term locks. On the laminar NACA 0012 (Re 1000, 4 deg, 60 /
+120 cells per side) c_C = 5 gave C_L +9.1 / +5.4 % against Taylor-Hood, with a pressure part
+of the drag 0.021 above it at 120 cells; c_C = 0 gave C_L +3.2 / +0.6 % and the pressure part
+within 0.0024. On TMR's NACA 0012 (SST, Re 6e6, 10 deg, y+ 1, 170 cells) c_C = 50 gave C_L
+1.2138 and C_D 0.01856, c_C = 0 1.0745 and 0.01303, where P2 has 1.0745 and 0.01345. On the
+manufactured flow (Re 100, 64^2) the velocity error fell from 0.0128 to 0.0017. Taylor-Hood
+is insensitive to it and keeps its c_C."""
 
 WALL_PENALTY_CB = 4.0
 """C_b of the weak-wall penalty C_b nu / h_n, and y = h_n / C_b of the Spalding law (Bazilevs
@@ -718,8 +729,9 @@ class IncompressibleFlow:
         tau = wall_penalty(slip, wf["y"], self.nu, u_star)
         u_plus = np.where(u_star > 0, slip / np.maximum(u_star, 1e-300), 0.0)
         # d tau / d|u_t| / |u_t| = tau * (d ln tau / d ln |u_t|) / |u_t|^2
-        dtau = np.where(slip > 0, tau * wall_penalty_log_slope(u_plus)
-                        / np.maximum(slip, 1e-300) ** 2, 0.0)
+        dtau = np.zeros_like(slip)
+        moving = slip > 1e-150  # (slip^2 stays a normal float)
+        dtau[moving] = tau[moving] * wall_penalty_log_slope(u_plus[moving]) / slip[moving] ** 2
         # a cell with several wall facets gets their mean (independent of the numbering)
         dofs = self._wall_tau.function_space.dofmap.list[wf["cells"], 0]
         count = np.zeros(len(self._wall_tau.x.array))

@@ -20,6 +20,7 @@ from mpi4py import MPI
 from fsi.errors import ConvergenceError, ParameterError
 from fsi.fluid.airfoil import FARFIELD, WALL, AirfoilMesh, airfoil_mesh, profile_from_name
 from fsi.fluid.ns import (
+    P1_GRAD_DIV,
     WALL_LAWS,
     Farfield,
     FlowSettings,
@@ -87,6 +88,8 @@ class PolarCase:
             c/U, and its row holds the means over the second half (:meth:`SectionFlow.march`).
             0: off.
         unsteady_dt_c: the time step of that march [c/U].
+        velocity_degree: 2 (default: Taylor-Hood P2-P1) or 1 (P1-P1 with PSPG, the glider's
+            discretisation; SST on Spalding walls needs it, :mod:`fsi.fluid.wallfunction`).
     """
 
     profile: str = "naca0016"
@@ -104,6 +107,7 @@ class PolarCase:
     wall_law: str = "strong"
     unsteady_time_c: float = 0.0
     unsteady_dt_c: float = 0.01
+    velocity_degree: int = 2
 
     def __post_init__(self):
         if not self.chord_m > 0:
@@ -128,6 +132,13 @@ class PolarCase:
             raise ParameterError("wall_law", self.wall_law, "|".join(WALL_LAWS))
         if self.cd_tol < 0:
             raise ParameterError("cd_tol", self.cd_tol, ">= 0 (0: CD not monitored)")
+        if self.velocity_degree not in (1, 2):
+            raise ParameterError("velocity_degree", self.velocity_degree, "1 or 2")
+        if (self.model == "sst" and self.wall_law == "spalding"
+                and self.velocity_degree != 1):
+            raise ParameterError("velocity_degree", self.velocity_degree,
+                                 "1 with SST on Spalding walls (the wall function is made "
+                                 "for P1)")
         if not 0 < self.unsteady_dt_c <= 0.5:
             raise ParameterError("unsteady_dt_c", self.unsteady_dt_c, "(0, 0.5] c/U")
         if self.unsteady_time_c < 0 or 0 < self.unsteady_time_c < 10 * self.unsteady_dt_c:
@@ -234,9 +245,13 @@ class SectionFlow:
             freestream = Freestream().values(U, case.chord_m, nu)
             turbulence = RANSSolver(self.mesh, self.tags, nu, KOmegaSST(), freestream, U,
                                     RANSSettings(initial_viscosity_ratio=1000.0,
-                                                 frozen_iterations=30))
+                                                 frozen_iterations=30),
+                                    velocity_degree=case.velocity_degree)
+        p1 = case.velocity_degree == 1  # P1-P1 locks under grad-div (P1_GRAD_DIV)
         if turbulence is None:
-            settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=1e4,
+            settings = FlowSettings(degree=case.velocity_degree,
+                                    grad_div=P1_GRAD_DIV if p1 else FlowSettings.grad_div,
+                                    cfl_initial=5.0, cfl_growth=1.3, cfl_max=1e4,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations)
         else:  # as on the TMR flat plate
             from fsi.fluid.rans import BOUNDARY_LAYER_GRAD_DIV
@@ -245,8 +260,10 @@ class SectionFlow:
             # factorisation every 6th step (GMRES steps in between) gave the same 213 steps
             # and CL to 1e-9 in 43 s against 70 s (coarse soft-wing mesh, 0.40 m/s, 2 deg,
             # 2 ranks). Chord steps took 25 s here but diverged on a 24 x 32 flat plate.
-            settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
-                                    grad_div=BOUNDARY_LAYER_GRAD_DIV, lag_tau=True,
+            settings = FlowSettings(degree=case.velocity_degree,
+                                    cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
+                                    grad_div=P1_GRAD_DIV if p1 else BOUNDARY_LAYER_GRAD_DIV,
+                                    lag_tau=True,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations,
                                     jacobian_lag=6)
         self.flow = IncompressibleFlow(

@@ -75,6 +75,9 @@ MODELS = ("laminar", "sst")
 ILU_MAX_IT = 200
 """GMRES iterations of a flow step with ``linear_solver = "ilu"`` before its preconditioner is
 rebuilt (and the step fails if that does not help)."""
+GLIDER_GRAD_DIV = 5.0
+"""grad-div factor of the glider's P1 flow (``GliderCase.grad_div``): Taylor-Hood's 5, not
+:data:`~fsi.fluid.ns.P1_GRAD_DIV`, until the glider's polars converge without it."""
 COLUMNS = ["alpha_deg", "CL", "CD", "CM_pitch", "CM_roll", "eta", "converged", "iterations",
            "wall_time_s"]
 LAB_SPEED_M_S = 0.50
@@ -127,6 +130,12 @@ class GliderCase:
             start (:func:`~fsi.glider.polar.run_glider_polar`); 0: never. Not while SST is
             still developing from uniform flow (its frozen steps and the floor's release).
             Not part of the resume hash.
+        grad_div: factor c_C of the flow's grad-div term, >= 0. The default 5 (Taylor-Hood's)
+            gave every glider result in the README; it locks P1 velocities (README, "P1-P1
+            and grad-div": on the coarse glider at 6 deg C_L 0.3871 with it, 0.3259 with
+            ``P1_GRAD_DIV`` = 0), but without it the coarse polar converged only in part
+            (-4 deg diverged from the -2 deg flow, +4 deg still oscillated after 140 steps),
+            so it stays the default until the glider converges without it.
     """
 
     speed_m_s: float = 0.50
@@ -149,6 +158,7 @@ class GliderCase:
     out_of_core: bool = False
     linear_solver: str = "lu"
     checkpoint_every: int = 20
+    grad_div: float = GLIDER_GRAD_DIV
 
     def __post_init__(self):
         check_ranges("glider_case", self, {
@@ -166,6 +176,7 @@ class GliderCase:
             "warm_cfl": (self.warm_cfl >= 2, ">= 2"),
             "linear_solver": (self.linear_solver in LINEAR_SOLVERS, "|".join(LINEAR_SOLVERS)),
             "checkpoint_every": (self.checkpoint_every >= 0, ">= 0 pseudo steps (0: never)"),
+            "grad_div": (self.grad_div >= 0, ">= 0 (0: off)"),
         })
         if self.out_of_core and self.linear_solver != "lu":
             raise ParameterError("glider_case.out_of_core", self.out_of_core,
@@ -286,8 +297,9 @@ class GliderFlow:
         # 0.50 m/s, 4 deg: the same 45 steps and CL to 1e-5 in 86 s against 185 s (2 ranks);
         # chord steps (the old Jacobian itself) diverged with a factorisation every 3rd or
         # 8th step and converged with every 4th
-        settings = FlowSettings(degree=1, cfl_initial=2.0, cfl_growth=1.1, cfl_max=case.cfl_max,
-                                lag_tau=True, steady_rtol=1e-8, divergence_factor=1e6,
+        settings = FlowSettings(degree=1, grad_div=case.grad_div, cfl_initial=2.0,
+                                cfl_growth=1.1, cfl_max=case.cfl_max, lag_tau=True,
+                                steady_rtol=1e-8, divergence_factor=1e6,
                                 steady_max_it=case.max_iterations, jacobian_lag=6,
                                 krylov_rtol=1e-2, lu_out_of_core=case.out_of_core,
                                 linear_solver=case.linear_solver,
