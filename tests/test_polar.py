@@ -351,7 +351,7 @@ def test_tmr_naca0012_sst(tmp_path):
 @pytest.mark.slow
 def test_tmr_naca0012_with_the_wall_function(tmp_path):
     """TMR's NACA 0012 (SST, Re 6e6) on P1 with the first cell at y+ 50 (170 cells per side,
-    40 122 DOFs; about 4 minutes on one core): with Spalding walls C_D(0) within 15 % of
+    40 122 DOFs; 3.7 minutes on one core of a shared machine): with Spalding walls C_D(0) within 15 % of
     CFL3D and C_L(10 deg) within 5 % (measured -11.7 % and -3.4 %; C_D(10) +27 %), where
     strong no-slip on the same mesh loses 32 % of C_D(0)."""
     import dataclasses
