@@ -611,11 +611,11 @@ def test_a_checkpoint_taken_after_a_restart_resumes_in_that_restart(tmp_path, mo
         assert row["iterations"] == iterations
 
 
-def test_a_stalled_angle_goes_on_from_its_last_state_to_the_same_flow():
-    """An angle that used up its pseudo steps is continued from where it stopped with the
-    CFL cap lowered by STALL_CFL_FACTOR: it reaches the steady state of an uninterrupted
-    solve, and the row counts the steps of both attempts (laminar, tiny mesh, 4 deg: 25
-    steps uninterrupted; 15, then 10 more)."""
+def test_a_stalled_angle_goes_on_to_the_same_flow():
+    """An angle that used up its pseudo steps is continued (from its lowest-residual state,
+    here the last) with the CFL cap lowered by STALL_CFL_FACTOR: it reaches the steady
+    state of an uninterrupted solve, and the row counts the steps of both attempts
+    (laminar, tiny mesh, 4 deg: 25 steps uninterrupted; 15, then 10 more)."""
     model = GliderModel(GliderGeometry(), 4.0)
     whole = GliderFlow(model, _tiny_case(), MPI.COMM_SELF).solve_with_restarts()
     assert whole["converged"] and "restarts" not in whole

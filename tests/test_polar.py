@@ -228,6 +228,38 @@ def test_a_stalled_section_solve_goes_on_to_the_same_flow():
                                                          rel=1e-3), key
 
 
+def test_a_stalled_solve_goes_on_from_its_lowest_residual():
+    """A stalled solve whose last state went bad (as the coarse glider without grad-div at
+    +4 deg, whose residual rose from 5e-6 to 4e-3 in its last steps) goes on from its
+    lowest-residual state: here the last state is spoiled by hand, the continuation's
+    first residual is the stalled solve's lowest to round-off, and it converges to the
+    plain solve's CL and CD."""
+    import dataclasses
+
+    from fsi.fluid.ns import continue_stalled
+
+    plain = _re1000_section()
+    assert plain.converge().converged
+    section = _re1000_section(steady_max_it=8)
+    flow = section.flow
+
+    def steady():
+        return flow.solve_steady(monitor=section._monitor, monitor_tol=section.case.cl_tol)
+
+    stalled = steady()
+    assert not stalled.converged
+    lowest = min(h["residual"] for h in stalled.history)
+    assert flow.lowest_state[0] == lowest
+    flow.w.x.array[:] *= 1.5  # the last state went bad ...
+    report = continue_stalled(flow, dataclasses.replace(stalled, residual=1e3 * lowest),
+                              steady)  # ... and its residual said so
+    assert report.continued_from == 8 and report.converged
+    assert report.history[8]["residual"] == pytest.approx(lowest, rel=1e-10)
+    for key in ("CL", "CD"):
+        assert section.coefficients()[key] == pytest.approx(plain.coefficients()[key],
+                                                            rel=1e-3), key
+
+
 def test_an_unconverged_angle_is_marched_in_time_to_the_steady_flow(tmp_path):
     """`--unsteady-time`: the Re 1000 section at 4 deg, its steady solve cut at 5 pseudo
     steps, marched 4 c/U in steps of 0.1 c/U, reaches the steady solve's CL within 0.5 % and
@@ -351,9 +383,9 @@ def test_tmr_naca0012_sst(tmp_path):
 @pytest.mark.slow
 def test_tmr_naca0012_with_the_wall_function(tmp_path):
     """TMR's NACA 0012 (SST, Re 6e6) on P1 with the first cell at y+ 50 (170 cells per side,
-    40 122 DOFs; 3.7 minutes on one core of a shared machine): with Spalding walls C_D(0) within 15 % of
-    CFL3D and C_L(10 deg) within 5 % (measured -11.7 % and -3.4 %; C_D(10) +27 %), where
-    strong no-slip on the same mesh loses 32 % of C_D(0)."""
+    40 122 DOFs; 3.7 minutes on one core of a shared machine): with Spalding walls C_D(0)
+    within 15 % of CFL3D and C_L(10 deg) within 5 % (measured -11.7 % and -3.4 %; C_D(10)
+    +27 %), where strong no-slip on the same mesh loses 32 % of C_D(0)."""
     import dataclasses
 
     from mpi4py import MPI

@@ -441,6 +441,8 @@ class IncompressibleFlow:
             turbulence.attach(self)
         self.time = 0.0
         self._steps_taken = 0
+        self.lowest_state: tuple | None = None
+        """(residual, snapshot) of the lowest-residual state of the last steady solve."""
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -904,6 +906,9 @@ class IncompressibleFlow:
         ``it`` has updated the state, with the CFL number of the step to come: e.g. to save
         a checkpoint of a long solve.
 
+        The state with the lowest residual on the way is kept as :attr:`lowest_state`
+        (residual, :meth:`snapshot`), for a continuation of a solve that stopped elsewhere.
+
         Raises:
             ConvergenceError: on a non-finite residual; the state before the failing step is
                 restored. Not reaching the tolerance is reported (``converged = False``), not
@@ -951,6 +956,8 @@ class IncompressibleFlow:
                 raise
             # the residual of the steady equations (pseudo term vanishes at u = u^n)
             r0 = r if r0 is None else r0
+            if it == 1 or r < self.lowest_state[0]:
+                self.lowest_state = (r, self.snapshot())
             turb = ""
             if self.turbulence is not None:
                 turb = self.turbulence.residual_summary()
@@ -1417,20 +1424,23 @@ with the CFL cap lowered by this factor (:func:`continue_stalled`)."""
 def continue_stalled(flow: IncompressibleFlow, report: StepReport,
                      solve: Callable[[], StepReport],
                      cfl_initial: float | None = None) -> StepReport:
-    """More pseudo steps for a stalled steady solve, from where it stopped, with a lower cap.
+    """More pseudo steps for a stalled steady solve, from its best state, with a lower cap.
 
     A solve that used up ``steady_max_it`` steps with a finite residual may be cycling at its
     CFL cap rather than drifting: the 3D soft glider at 0.55 m/s stopped at |R| ~ 1e-6 with
     C_L cycling by +-0.0015 (period about 30 steps) at the cap 100, and at the cap 30 it
     settled (:meth:`fsi.glider.flow.GliderFlow.solve_with_restarts`). ``solve()`` is called
     once more with the cap lowered by ``STALL_CFL_FACTOR``, starting at ``cfl_initial``
-    (default: the lowered cap) and with the same budget. Nothing is done when the lowered
-    cap would be below 2.
+    (default: the lowered cap) and with the same budget, from the state of the stalled
+    solve with the lowest residual (``flow.lowest_state``): the coarse glider without
+    grad-div at +4 deg cycled with |R| between 4e-8 and 5e-6 for 175 steps and then rose
+    to 4e-3 at its 200th, and from there the continuation spent 100 steps with C_D above 4.
+    Nothing is done when the lowered cap would be below 2.
 
     Returns:
         the continuation's report with the iterations and histories of both; ``report``
         if nothing was done; the stalled ``report`` flagged ``continuation_diverged`` if the
-        continuation diverged, the state then put back where the stalled solve left it.
+        continuation diverged, the state then put back where the continuation started.
         ``continued_from`` is the stalled solve's step count when a continuation ran, and
         ``continued_cfl_max`` its cap.
     """
@@ -1438,8 +1448,14 @@ def continue_stalled(flow: IncompressibleFlow, report: StepReport,
     cap = STALL_CFL_FACTOR * settings.cfl_max
     if report.converged or cap < 2.0:
         return report
-    log.warning("steady solve did not settle in %d pseudo steps: on from there with the CFL "
-                "capped at %g", report.iterations, cap)
+    if flow.lowest_state is not None and flow.lowest_state[0] < report.residual:
+        log.warning("steady solve did not settle in %d pseudo steps (|R| = %.3e): on from "
+                    "its lowest residual, %.3e, with the CFL capped at %g", report.iterations,
+                    report.residual, flow.lowest_state[0], cap)
+        flow.restore(flow.lowest_state[1])
+    else:
+        log.warning("steady solve did not settle in %d pseudo steps: on from there with the "
+                    "CFL capped at %g", report.iterations, cap)
     stalled = flow.snapshot()
     flow.settings = replace(settings, cfl_max=cap,
                             cfl_initial=cap if cfl_initial is None else min(cfl_initial, cap))

@@ -566,7 +566,8 @@ class GliderFlow:
         An attempt that uses up its ``max_iterations`` pseudo steps without diverging
         (:meth:`solve`; stalled: on the soft glider at 0.55 m/s the residual stops at about
         1e-6 and C_L cycles by +-0.0015 with a period of about 30 steps at the CFL cap 100),
-        the pseudo time goes on from its last state with the cap lowered by
+        the pseudo time goes on from its last state (or an earlier one with a lower residual,
+        :func:`~fsi.fluid.ns.continue_stalled`) with the cap lowered by
         ``STALL_CFL_FACTOR``, for up to ``max_iterations`` more steps, if the lowered cap is
         still >= 2 (measured at 60 mL, 4 deg: after 200 steps cycling at the cap 100 it
         converged in 26 more at the cap 30, to C_L 2.6e-4 from where the cap 30 from the 2 deg
