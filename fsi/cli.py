@@ -446,8 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cfl-max", type=float, help="pseudo-time CFL cap, >= 2 (default 100; "
                    "10-20 where the default diverges)")
     p.add_argument("--grad-div", type=float, help="grad-div factor c_C of the P1 flow, >= 0 "
-                   "(default 5; 0 removes the P1 locking but the coarse polar then converges only "
-                   "in part, README)")
+                   "(default 5; 0 removes the P1 locking, and then needs --cfl-max 30, README)")
     p.add_argument("--out-of-core", action=argparse.BooleanOptionalAction, default=None,
                    help="keep the flow's LU factors on disk (MUMPS, $MUMPS_OOC_TMPDIR or "
                    "/tmp): same numbers, under half the memory; for the fine preset")

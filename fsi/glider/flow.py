@@ -77,7 +77,7 @@ ILU_MAX_IT = 200
 rebuilt (and the step fails if that does not help)."""
 GLIDER_GRAD_DIV = 5.0
 """grad-div factor of the glider's P1 flow (``GliderCase.grad_div``): Taylor-Hood's 5, not
-:data:`~fsi.fluid.ns.P1_GRAD_DIV`, until the glider's polars converge without it."""
+:data:`~fsi.fluid.ns.P1_GRAD_DIV`, until the glider's polars converge well without it."""
 COLUMNS = ["alpha_deg", "CL", "CD", "CM_pitch", "CM_roll", "eta", "converged", "iterations",
            "wall_time_s"]
 LAB_SPEED_M_S = 0.50
@@ -133,9 +133,9 @@ class GliderCase:
         grad_div: factor c_C of the flow's grad-div term, >= 0. The default 5 (Taylor-Hood's)
             gave every glider result in the README; it locks P1 velocities (README, "P1-P1
             and grad-div": on the coarse glider at 6 deg C_L 0.3871 with it, 0.3259 with
-            ``P1_GRAD_DIV`` = 0), but without it the coarse polar converged only in part
-            (-4 deg diverged from the -2 deg flow, +4 deg still oscillated after 140 steps),
-            so it stays the default until the glider converges without it.
+            ``P1_GRAD_DIV`` = 0), but without it the coarse polar converges only with
+            ``cfl_max`` 30 and is antisymmetric only to 3.6 % of C_L(8 deg) (0.54 % with
+            it), so it stays the default until the glider converges well without it.
     """
 
     speed_m_s: float = 0.50
