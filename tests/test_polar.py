@@ -230,7 +230,7 @@ def test_a_stalled_section_solve_goes_on_to_the_same_flow():
 
 def test_a_stalled_solve_goes_on_from_its_lowest_residual():
     """A stalled solve whose last state went bad (as the coarse glider without grad-div at
-    +4 deg, whose residual rose from 5e-6 to 4e-3 in its last steps) goes on from its
+    +4 deg, whose residual rose from 7e-7 to 5e-2 in its last 100 steps) goes on from its
     lowest-residual state: here the last state is spoiled by hand, the continuation's
     first residual is the stalled solve's lowest to round-off, and it converges to the
     plain solve's CL and CD."""

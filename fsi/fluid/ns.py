@@ -1433,8 +1433,8 @@ def continue_stalled(flow: IncompressibleFlow, report: StepReport,
     once more with the cap lowered by ``STALL_CFL_FACTOR``, starting at ``cfl_initial``
     (default: the lowered cap) and with the same budget, from the state of the stalled
     solve with the lowest residual (``flow.lowest_state``): the coarse glider without
-    grad-div at +4 deg cycled with |R| between 4e-8 and 5e-6 for 175 steps and then rose
-    to 4e-3 at its 200th, and from there the continuation spent 100 steps with C_D above 4.
+    grad-div at +4 deg cycled at |R| ~ 3e-7-7e-7 for 100 steps, rose to 5e-2 by step 175
+    (4e-3 at its 200th), and from there the continuation spent 100 steps with C_D above 4.
     Nothing is done when the lowered cap would be below 2.
 
     Returns:
