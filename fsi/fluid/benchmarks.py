@@ -26,7 +26,6 @@ from mpi4py import MPI
 from fsi.data import benchmarks
 from fsi.errors import ParameterError
 from fsi.fluid.ns import (
-    P1_GRAD_DIV,
     FlowSettings,
     IncompressibleFlow,
     Inlet,
@@ -34,6 +33,7 @@ from fsi.fluid.ns import (
     Slip,
     Traction,
     Wall,
+    grad_div_for,
 )
 from fsi.geometry.meshing import mesh_from_gmsh, size_growing_from
 from fsi.parallel import evaluate
@@ -81,7 +81,7 @@ def manufactured(n: int, nu: float = 0.01, degree: int = 2, comm=MPI.COMM_WORLD)
     flow = IncompressibleFlow(
         mesh, tags, nu, [Inlet(1, exact_u), Traction(2, sigma * n_vec)],
         FlowSettings(degree=degree, cfl_initial=1e3,
-                     grad_div=P1_GRAD_DIV if degree == 1 else FlowSettings.grad_div),
+                     grad_div=grad_div_for(degree)),
         body_force=f)
     # Re = 100 has more than one steady state on coarse meshes: start from the interpolant
     # of the manufactured one (this tests the discretisation, not the globalisation)

@@ -19,13 +19,13 @@ from mpi4py import MPI
 from fsi.data import benchmarks
 from fsi.errors import ParameterError
 from fsi.fluid.ns import (
-    P1_GRAD_DIV,
     FlowSettings,
     IncompressibleFlow,
     Inlet,
     Outlet,
     Slip,
     Wall,
+    grad_div_for,
 )
 from fsi.fluid.rans import BOUNDARY_LAYER_GRAD_DIV, RANSSettings, RANSSolver
 from fsi.fluid.sst import Freestream, KOmegaSST
@@ -118,9 +118,9 @@ def plate_flow(opts: PlateMesh | None = None, Re_per_m: float = 5e6, comm=MPI.CO
     model = KOmegaSST()
     k_inf, w_inf = Freestream().values(U, 1.0, nu)
     rans = RANSSolver(mesh, tags, nu, model, (k_inf, w_inf), U, rans_settings or RANSSettings())
-    p1 = flow_settings.get("degree", FlowSettings.degree) == 1
+    degree = flow_settings.get("degree", FlowSettings.degree)
     settings = FlowSettings(cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
-                            grad_div=P1_GRAD_DIV if p1 else BOUNDARY_LAYER_GRAD_DIV,
+                            grad_div=grad_div_for(degree, BOUNDARY_LAYER_GRAD_DIV),
                             lag_tau=True, steady_rtol=1e-8, steady_max_it=max_it,
                             jacobian_lag=jacobian_lag, **flow_settings)
     flow = IncompressibleFlow(

@@ -84,7 +84,8 @@ class FlowSettings:
         supg: streamline-upwind/Petrov-Galerkin stabilisation on the momentum equation.
         C_I: inverse-estimate constant in tau_M (36 for quadratic elements).
         grad_div: factor c_C of tau_C = c_C / (tau_M tr G); 0 switches grad-div off. The
-            default suits Taylor-Hood; P1-P1 flows want :data:`P1_GRAD_DIV` (0).
+            default suits Taylor-Hood; P1-P1 flows want :data:`P1_GRAD_DIV` (0),
+            :func:`grad_div_for`.
         backflow_beta: backflow stabilisation factor beta on outlets, in [0, 2].
         cfl_initial: first pseudo-time CFL number of a steady solve (> 0).
         cfl_growth: factor applied to the CFL number after each pseudo step (>= 1).
@@ -316,6 +317,16 @@ within 0.0024. On TMR's NACA 0012 (SST, Re 6e6, 10 deg, y+ 1, 170 cells) c_C = 5
 1.2138 and C_D 0.01856, c_C = 0 1.0745 and 0.01303, where P2 has 1.0745 and 0.01345. On the
 manufactured flow (Re 100, 64^2) the velocity error fell from 0.0128 to 0.0017. Taylor-Hood
 is insensitive to it and keeps its c_C."""
+
+
+def grad_div_for(degree: int, taylor_hood: float = FlowSettings.grad_div) -> float:
+    """The grad-div factor c_C for a velocity of ``degree`` (1 or 2).
+
+    :data:`P1_GRAD_DIV` on P1; on P2 ``taylor_hood`` (e.g. ``BOUNDARY_LAYER_GRAD_DIV`` on RANS
+    boundary-layer meshes).
+    """
+    return P1_GRAD_DIV if degree == 1 else taylor_hood
+
 
 WALL_PENALTY_CB = 4.0
 """C_b of the weak-wall penalty C_b nu / h_n, and y = h_n / C_b of the Spalding law (Bazilevs
@@ -956,8 +967,9 @@ class IncompressibleFlow:
                 raise
             # the residual of the steady equations (pseudo term vanishes at u = u^n)
             r0 = r if r0 is None else r0
+            state = self.snapshot()  # at r: the lowest so far, and the one before the update
             if it == 1 or r < self.lowest_state[0]:
-                self.lowest_state = (r, self.snapshot())
+                self.lowest_state = (r, state)
             turb = ""
             if self.turbulence is not None:
                 turb = self.turbulence.residual_summary()
@@ -979,7 +991,7 @@ class IncompressibleFlow:
                 converged = converged or bool(np.all(change < monitor_tol))
             if converged and it > 1:
                 break
-            saved = self.snapshot()
+            saved = state
             fresh = it == 1 or lagged + 1 >= s.jacobian_lag
             try:
                 lagged = 0 if self._newton_update(factorise=fresh) else lagged + 1

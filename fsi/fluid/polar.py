@@ -20,13 +20,13 @@ from mpi4py import MPI
 from fsi.errors import ConvergenceError, ParameterError
 from fsi.fluid.airfoil import FARFIELD, WALL, AirfoilMesh, airfoil_mesh, profile_from_name
 from fsi.fluid.ns import (
-    P1_GRAD_DIV,
     WALL_LAWS,
     Farfield,
     FlowSettings,
     IncompressibleFlow,
     Wall,
     continue_stalled,
+    grad_div_for,
 )
 from fsi.results import write_csv, write_json
 
@@ -247,10 +247,9 @@ class SectionFlow:
                                     RANSSettings(initial_viscosity_ratio=1000.0,
                                                  frozen_iterations=30),
                                     velocity_degree=case.velocity_degree)
-        p1 = case.velocity_degree == 1  # P1-P1 locks under grad-div (P1_GRAD_DIV)
         if turbulence is None:
             settings = FlowSettings(degree=case.velocity_degree,
-                                    grad_div=P1_GRAD_DIV if p1 else FlowSettings.grad_div,
+                                    grad_div=grad_div_for(case.velocity_degree),
                                     cfl_initial=5.0, cfl_growth=1.3, cfl_max=1e4,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations)
         else:  # as on the TMR flat plate
@@ -262,7 +261,8 @@ class SectionFlow:
             # 2 ranks). Chord steps took 25 s here but diverged on a 24 x 32 flat plate.
             settings = FlowSettings(degree=case.velocity_degree,
                                     cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
-                                    grad_div=P1_GRAD_DIV if p1 else BOUNDARY_LAYER_GRAD_DIV,
+                                    grad_div=grad_div_for(case.velocity_degree,
+                                                          BOUNDARY_LAYER_GRAD_DIV),
                                     lag_tau=True,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations,
                                     jacobian_lag=6)
