@@ -281,7 +281,8 @@ def _polar(args) -> int:
     overrides = {"profile": args.profile, "chord_m": args.chord, "speed_m_s": args.speed,
                  "reynolds": args.reynolds, "nu_m2_s": args.nu, "model": args.model,
                  "closed_te": args.closed_te, "max_iterations": args.max_it,
-                 "wall_law": args.wall_law, "unsteady_time_c": args.unsteady_time,
+                 "wall_law": args.wall_law, "wall_inflow": args.wall_inflow,
+                 "unsteady_time_c": args.unsteady_time,
                  "unsteady_dt_c": args.unsteady_dt, "velocity_degree": args.velocity_degree,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(polar, overrides)
@@ -306,6 +307,7 @@ def _glider(args) -> int:
                  "half": None if args.full is None else not args.full,
                  "out_of_core": args.out_of_core, "linear_solver": args.linear_solver,
                  "checkpoint_every": args.checkpoint_every, "grad_div": args.grad_div,
+                 "wall_inflow": args.wall_inflow,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(case, overrides)
     _override(glider, {"span_m": args.span, "chord_m": args.chord,
@@ -410,6 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "above 5 use --wall-law spalding)")
     p.add_argument("--wall-law", help="strong (default: Dirichlet no-slip) | nitsche | "
                    "spalding (wall function)")
+    p.add_argument("--wall-inflow", choices=("full", "normal"),
+                   help="what a weak wall's inflow term acts on: normal ((u - w).n, default: "
+                   "the tangential wall stress is the wall law's alone) or full (u - w)")
     p.add_argument("--velocity-degree", type=int, help="2 (default: P2-P1) or 1 (P1-P1, as "
                    "the glider; SST with --wall-law spalding needs it)")
     p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 300)")
@@ -447,6 +452,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "10-20 where the default diverges)")
     p.add_argument("--grad-div", type=float, help="grad-div factor c_C of the P1 flow, >= 0 "
                    "(default 5; 0 removes the P1 locking, and then needs --cfl-max 30, README)")
+    p.add_argument("--wall-inflow", choices=("full", "normal"),
+                   help="what the weak walls' inflow term acts on: normal ((u - w).n, default: "
+                   "the tangential wall stress is the wall law's alone) or full (u - w: "
+                   "the leak of the faceted walls is then a drag, CD_leak)")
     p.add_argument("--out-of-core", action=argparse.BooleanOptionalAction, default=None,
                    help="keep the flow's LU factors on disk (MUMPS, $MUMPS_OOC_TMPDIR or "
                    "/tmp): same numbers, under half the memory; for the fine preset")

@@ -158,6 +158,38 @@ def _tiny_case(**kw) -> GliderCase:
     return GliderCase(**({"preset": "tiny", "max_iterations": 60, "model": "laminar"} | kw))
 
 
+def test_edge_refinement_puts_small_cells_at_the_leading_and_trailing_edges():
+    """``edge_size`` refines along the wing's two spanwise edges (found from the geometry:
+    the leading and the trailing edge of the half model's wing): the wing facets within
+    0.15 c of the leading edge shrink towards the edge size, those at mid-chord do not."""
+    from fsi.geometry.meshing import gmsh_session
+    from fsi.glider.geometry import _wing_edges, build_glider, mesh_preset
+
+    g = GliderGeometry()
+    c = g.chord_m
+    sizes = {}
+    for edge in (0.0, 0.05):
+        opts = replace(mesh_preset("tiny"), wing_size=0.2, edge_size=edge)
+        with gmsh_session() as gm:
+            build_glider(gm, GliderModel(g, 0.0), opts)
+            wing = [int(t) for t in gm.getEntitiesForPhysicalGroup(2, WING_RIGHT)]
+            assert len(_wing_edges(gm, wing)) == 2
+            lengths, x_mid = [], []
+            for s in wing:
+                _, _, nodes = gm.mesh.getElements(2, s)
+                xyz = np.vstack([gm.mesh.getNode(int(n))[0] for n in nodes[0]]).reshape(-1, 3, 3)
+                lengths.append(np.linalg.norm(xyz[:, 1] - xyz[:, 0], axis=1))
+                x_mid.append(xyz[:, :, 0].mean(axis=1))
+        h, x = np.concatenate(lengths), np.concatenate(x_mid)
+        x_le = g.wing_le_fraction * g.hull_length_m
+        sizes[edge] = (np.median(h[x < x_le + 0.15 * c]) / c,
+                       np.median(h[abs(x - x_le - 0.5 * c) < 0.1 * c]) / c)
+    assert sizes[0.05][0] < 0.5 * sizes[0.0][0], sizes
+    assert sizes[0.05][1] > 0.5 * sizes[0.0][1], sizes
+    with pytest.raises(ParameterError, match="edge_size"):
+        replace(mesh_preset("tiny"), edge_size=0.5).__post_init__()
+
+
 def test_tiny_glider_mesh_and_loads():
     """The half model has every boundary; lift and drag come out positive at 4 deg, the wings'
     flow is attached and the pitching moment is the sum of the parts' r x F (consistent nodal
@@ -246,15 +278,22 @@ def test_turbulent_fraction_counts_the_facets_above_the_eddy_viscosity_ratio():
 def test_the_momentum_leaking_into_weak_walls_is_a_part_of_the_drag():
     """The inflow of a weak wall's faceted surface carries momentum that the reaction counts
     (CD_leak): none through strong walls (u = 0 at the wall nodes), a positive part of the
-    drag through the Spalding walls, whose P1 slip cannot be tangent to every facet."""
+    drag through the Spalding walls, whose P1 slip cannot be tangent to every facet. With the
+    inflow term on the normal velocity alone the leak has no tangential part: what is left,
+    (c.n)^2 n, is second order in the crossing velocity."""
     rows = {}
-    for law in ("strong", "spalding"):
-        flow = GliderFlow(GliderModel(GliderGeometry(), 4.0), _tiny_case(wall_law=law),
-                          MPI.COMM_SELF)
-        rows[law] = flow.solve()
-        assert rows[law]["converged"], law
+    for name, law, inflow in (("strong", "strong", "full"), ("spalding", "spalding", "full"),
+                              ("normal", "spalding", "normal")):
+        flow = GliderFlow(GliderModel(GliderGeometry(), 4.0),
+                          _tiny_case(wall_law=law, wall_inflow=inflow), MPI.COMM_SELF)
+        rows[name] = flow.solve()
+        assert rows[name]["converged"], name
     assert rows["strong"]["CD_leak"] == 0.0 and rows["strong"]["CL_leak"] == 0.0
     assert 0.0 < rows["spalding"]["CD_leak"] < rows["spalding"]["CD"]
+    # (tiny mesh: 0.0069 against 0.188)
+    assert abs(rows["normal"]["CD_leak"]) < 0.1 * rows["spalding"]["CD_leak"], rows["normal"]
+    with pytest.raises(ParameterError, match="wall_inflow"):
+        _tiny_case(wall_inflow="tangential")
 
 
 def test_reynolds_similarity_of_scaled_gliders():

@@ -383,9 +383,13 @@ def test_tmr_naca0012_sst(tmp_path):
 @pytest.mark.slow
 def test_tmr_naca0012_with_the_wall_function(tmp_path):
     """TMR's NACA 0012 (SST, Re 6e6) on P1 with the first cell at y+ 50 (170 cells per side,
-    40 122 DOFs; 3.7 minutes on one core of a shared machine): with Spalding walls C_D(0)
-    within 15 % of CFL3D and C_L(10 deg) within 5 % (measured -11.7 % and -3.4 %; C_D(10)
-    +27 %), where strong no-slip on the same mesh loses 32 % of C_D(0)."""
+    40 122 DOFs; about 6 minutes on one core of a shared machine). With Spalding walls whose
+    inflow term acts on the normal velocity alone (the default) the lift stays within 5 % of
+    CFL3D up to 15 deg (measured +1.3 % at 10, +3.1 % at 15 deg from the 10 deg flow) and the
+    drag is low by a fifth (-24 % at 0 deg), still above strong no-slip on the same mesh
+    (-32 %). With the full inflow term (Bazilevs & Hughes) its tangential part, a drag on the
+    flow where the faceted wall lets it in, made C_L(15 deg) 18 % low and C_D +93 %: the
+    wall is checked at 15 deg for that."""
     import dataclasses
 
     from mpi4py import MPI
@@ -396,16 +400,20 @@ def test_tmr_naca0012_with_the_wall_function(tmp_path):
 
     ref = benchmarks()["nasa_tmr"]["naca0012_sst"]
     case, _ = tmr_naca0012([0.0, 10.0])
+    assert case.wall_inflow == "normal"
     mesh = AirfoilMesh(surface_cells=170, y_plus=50.0)
     wf, strong = {}, {}
-    for law, alpha, rows in (("spalding", 0.0, wf), ("spalding", 10.0, wf),
-                             ("strong", 0.0, strong)):  # each from uniform flow
-        run = dataclasses.replace(case, wall_law=law, velocity_degree=1, aoa_deg=[alpha])
-        rows[alpha] = run_polar(run, tmp_path / f"{law}{alpha:g}", mesh, MPI.COMM_SELF)[0]
-    assert wf[0.0]["converged"] and wf[10.0]["converged"] and strong[0.0]["converged"]
-    assert abs(wf[0.0]["CD"] / ref["CD"]["0"] - 1) < 0.15, wf[0.0]
+    for law, angles, rows in (("spalding", [0.0], wf), ("spalding", [10.0, 15.0], wf),
+                              ("strong", [0.0], strong)):  # 15 deg from the 10 deg flow
+        run = dataclasses.replace(case, wall_law=law, velocity_degree=1, aoa_deg=angles)
+        for r in run_polar(run, tmp_path / f"{law}{angles[0]:g}", mesh, MPI.COMM_SELF):
+            rows[r["alpha_deg"]] = r
+    assert all(r["converged"] for r in (*wf.values(), *strong.values()))
     assert abs(wf[10.0]["CL"] / ref["CL"]["10"] - 1) < 0.05, wf[10.0]
-    assert strong[0.0]["CD"] < 0.8 * ref["CD"]["0"] < wf[0.0]["CD"], strong[0.0]
+    assert abs(wf[15.0]["CL"] / ref["CL"]["15"] - 1) < 0.05, wf[15.0]
+    assert strong[0.0]["CD"] < wf[0.0]["CD"] < ref["CD"]["0"], (strong[0.0], wf[0.0])
+    assert abs(wf[0.0]["CD"] / ref["CD"]["0"] - 1) < 0.30, wf[0.0]
+    assert abs(wf[0.0]["CD_leak"]) < 1e-3 * wf[0.0]["CD"]
 
 
 def test_mesh_study_order_and_limit_of_a_manufactured_sequence():

@@ -236,6 +236,7 @@ class Inlet:
 
 
 WALL_LAWS = ("strong", "nitsche", "spalding")
+WALL_INFLOWS = ("full", "normal")
 
 
 @dataclass
@@ -246,14 +247,22 @@ class Wall:
     Bazilevs & Hughes 2007) with the tangential penalty ``nitsche``: C_b nu / h_n, or
     ``spalding``: u_*^2 / |u_t| from Spalding's law of the wall at y = h_n / C_b (a wall function
     for meshes that do not resolve the boundary layer, Bazilevs et al. 2007).
+
+    ``inflow`` says which part of u - w the weak wall's inflow (upwind) term acts on where the
+    discrete flow enters the domain through the wall: ``full`` (Bazilevs & Hughes) or
+    ``normal``, only (u - w).n, so that the wall's tangential stress is the law's alone
+    (:meth:`IncompressibleFlow.wall_inflow_force`).
     """
 
     tag: int
     law: str = "strong"
+    inflow: str = "full"
 
     def __post_init__(self):
         if self.law not in WALL_LAWS:
             raise ParameterError("Wall.law", self.law, "|".join(WALL_LAWS))
+        if self.inflow not in WALL_INFLOWS:
+            raise ParameterError("Wall.inflow", self.inflow, "|".join(WALL_INFLOWS))
 
 
 @dataclass
@@ -382,6 +391,17 @@ def farfield_dirichlet_mask(u: np.ndarray, outward: np.ndarray) -> np.ndarray:
     un = np.einsum("ij,ij->i", u, outward)
     norm = np.linalg.norm(u, axis=1) * np.linalg.norm(outward, axis=1)
     return un <= OUTFLOW_CONE_COS * norm
+
+
+def _wall_inflow_stress(inflow: str, c, du, n):
+    r"""The weak wall's inflow stress :math:`\max(-c\cdot n, 0)\,a` (per unit density).
+
+    ``a`` is the velocity's departure from the wall's, ``du`` = u - w (``inflow`` "full"), or
+    its normal part :math:`(du\cdot n)\,n` ("normal"); ``c`` is the advecting velocity.
+    """
+    cn = ufl.dot(c, n)
+    a = du if inflow == "full" else ufl.dot(du, n) * n
+    return 0.5 * (abs(cn) - cn) * a
 
 
 def _as_callable(value: VelocityValue, gdim: int):
@@ -633,14 +653,20 @@ class IncompressibleFlow:
             + \int \tau_t (u - g)_t\cdot v + \tau_n ((u - g)\cdot n)(v\cdot n),
 
         with :math:`\tau_n = C_b\nu_e/h_n`, :math:`h_n = 1/|K n|` the cell size normal to
-        the wall, and :math:`\tau_t` as :attr:`Wall.law` says. On a Spalding wall the two
-        consistency terms carry the molecular :math:`\nu` instead of :math:`\nu_e`: the wall
-        law's :math:`\tau_t (u - g)_t = u_*^2` is the whole turbulent wall stress (a Robin
-        condition), and with the eddy viscosity of the first cell (about :math:`\kappa u_* y`
-        under the RANS wall function, :meth:`fsi.fluid.sst.KOmegaSST.wall_function`) the
-        symmetric :math:`\nu_e` terms outweighed the penalty: the SST flat plate on a y+ 50
-        mesh diverged within 5 pseudo steps, and converged with :math:`\nu` in 49 (measured
-        with version 0.3.0's k wall value).
+        the wall, and :math:`\tau_t` as :attr:`Wall.law` says. With :attr:`Wall.inflow`
+        "normal" the inflow term keeps only :math:`((u - g)\cdot n)(v\cdot n)`: the P1 slip
+        of a faceted curved wall crosses its facets (:meth:`wall_inflow_force`), and the
+        full term is then a drag :math:`|c\cdot n|\,(u - g)_t` on the near-wall flow, first
+        order in h, that on the coarse glider was five times the wall law's shear.
+
+        On a Spalding wall the two consistency terms carry the molecular :math:`\nu` instead
+        of :math:`\nu_e`: the wall law's :math:`\tau_t (u - g)_t = u_*^2` is the whole
+        turbulent wall stress (a Robin condition), and with the eddy viscosity of the first
+        cell (about :math:`\kappa u_* y` under the RANS wall function,
+        :meth:`fsi.fluid.sst.KOmegaSST.wall_function`) the symmetric :math:`\nu_e` terms
+        outweighed the penalty: the SST flat plate on a y+ 50 mesh diverged within 5 pseudo
+        steps, and converged with :math:`\nu` in 49 (measured with version 0.3.0's k wall
+        value).
 
         The Spalding penalty :math:`\tau_t(|u - g|_t)` is a cell constant evaluated at the
         facet midpoint before each residual; the Jacobian adds its slope,
@@ -668,11 +694,10 @@ class IncompressibleFlow:
             self._wall_jacobian.append(self._wall_dtau * ufl.dot(du_t, du_trial)
                                        * ufl.dot(du_t, v) * ds)
         du_n = ufl.dot(du, n)
-        cn = ufl.dot(c, n)
         nu_c = self.nu if wall.law == "spalding" else nu_e  # see the docstring
         return (-ufl.dot(2 * nu_c * eps(ufl.grad(u)) * n - p * n, v)
                 - ufl.dot(2 * nu_c * eps(ufl.grad(v)) * n + q * n, du)
-                - 0.5 * (cn - abs(cn)) * ufl.dot(du, v)
+                + ufl.dot(_wall_inflow_stress(wall.inflow, c, du, n), v)
                 + tau_t * ufl.dot(du - du_n * n, v) + tau_n * du_n * ufl.dot(v, n)) * ds
 
     def _wall_law_data(self):
@@ -1176,7 +1201,10 @@ class IncompressibleFlow:
         carries the momentum of what flows in, and the reaction force includes it:
 
         .. math::
-            F_{in} = \rho\int_\Gamma \max(-c\cdot n, 0)\,(u - w)\,ds,\qquad c = u - w.
+            F_{in} = \rho\int_\Gamma \max(-c\cdot n, 0)\,a\,ds,\qquad c = u - w,
+
+        with :math:`a = u - w`, or its normal part :math:`(c\cdot n)\,n` on a wall whose
+        ``inflow`` is "normal" (there the leak has no tangential part: no drag on a wing).
 
         The exact flow does not cross the wall, so this part of the force is a discretisation
         error that vanishes as the mesh is refined; ``reaction - F_in`` is the force of the
@@ -1190,10 +1218,13 @@ class IncompressibleFlow:
         if key not in self._force_cache:
             u, _ = ufl.split(self.w)
             du = u - self.mesh_velocity
-            cn = ufl.dot(du, self._n)
-            inflow = 0.5 * (abs(cn) - cn)
-            self._force_cache[key] = [fem.form(inflow * du[i] * self._ds(tags))
-                                      for i in range(self.gdim)]
+            walls = [w for w in self._weak_walls if w.tag in tags]  # (zero on strong ones)
+            stresses = [(_wall_inflow_stress(w.inflow, du, du, self._n), w.tag) for w in walls]
+            self._force_cache[key] = [
+                fem.form(sum(t[i] * self._ds(tag) for t, tag in stresses))
+                for i in range(self.gdim)] if walls else []
+        if not self._force_cache[key]:
+            return np.zeros(self.gdim)
         comm = self.mesh.comm
         return np.array([rho * comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM)
                          for f in self._force_cache[key]])

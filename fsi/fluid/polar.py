@@ -20,6 +20,7 @@ from mpi4py import MPI
 from fsi.errors import ConvergenceError, ParameterError
 from fsi.fluid.airfoil import FARFIELD, WALL, AirfoilMesh, airfoil_mesh, profile_from_name
 from fsi.fluid.ns import (
+    WALL_INFLOWS,
     WALL_LAWS,
     Farfield,
     FlowSettings,
@@ -83,6 +84,10 @@ class PolarCase:
         vortex_farfield: add the point vortex of the current lift to the farfield values.
         wall_law: no-slip imposed "strong" (Dirichlet, for y+ ~ 1 meshes), "nitsche" (weak)
             or "spalding" (weak, Spalding's law of the wall: a wall function).
+        wall_inflow: what a weak wall's inflow term acts on (:class:`~fsi.fluid.ns.Wall`):
+            "normal" (default: (u - w).n, so the wall law alone sets the tangential stress)
+            or "full" (u - w, Bazilevs & Hughes; on TMR's NACA 0012 at y+ 50 it made C_L(15
+            deg) 18 % low, README "The 2D check on TMR's NACA 0012").
         unsteady_time_c: if > 0, an angle whose steady solve does not converge is marched in
             time (unsteady RANS, or unsteady laminar flow) for this many convective times
             c/U, and its row holds the means over the second half (:meth:`SectionFlow.march`).
@@ -105,6 +110,7 @@ class PolarCase:
     cd_tol: float = 1e-5
     vortex_farfield: bool = True
     wall_law: str = "strong"
+    wall_inflow: str = "normal"
     unsteady_time_c: float = 0.0
     unsteady_dt_c: float = 0.01
     velocity_degree: int = 2
@@ -130,6 +136,8 @@ class PolarCase:
             raise ParameterError("cl_tol", self.cl_tol, "> 0")
         if self.wall_law not in WALL_LAWS:
             raise ParameterError("wall_law", self.wall_law, "|".join(WALL_LAWS))
+        if self.wall_inflow not in WALL_INFLOWS:
+            raise ParameterError("wall_inflow", self.wall_inflow, "|".join(WALL_INFLOWS))
         if self.cd_tol < 0:
             raise ParameterError("cd_tol", self.cd_tol, ">= 0 (0: CD not monitored)")
         if self.velocity_degree not in (1, 2):
@@ -268,7 +276,7 @@ class SectionFlow:
                                     jacobian_lag=6)
         self.flow = IncompressibleFlow(
             self.mesh, self.tags, nu,
-            [*(Wall(t, case.wall_law) for t in self.walls),
+            [*(Wall(t, case.wall_law, case.wall_inflow) for t in self.walls),
              Farfield(FARFIELD, self._freestream)],
             settings, turbulence=turbulence)
         self.restart_from_freestream()

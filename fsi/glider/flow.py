@@ -39,6 +39,7 @@ from fsi.errors import ConvergenceError, ParameterError, check_ranges
 from fsi.fluid.ns import (
     LINEAR_SOLVERS,
     MONITOR_WINDOW,
+    WALL_INFLOWS,
     WALL_LAWS,
     FlowSettings,
     IncompressibleFlow,
@@ -136,6 +137,12 @@ class GliderCase:
             ``P1_GRAD_DIV`` = 0), but without it the coarse polar converges only with
             ``cfl_max`` 30 and is antisymmetric only to 3.6 % of C_L(8 deg) (0.54 % with
             it), so it stays the default until the glider converges well without it.
+        wall_inflow: what the weak walls' inflow term acts on (:class:`~fsi.fluid.ns.Wall`):
+            "normal" (default: (u - w).n) or "full" (u - w, Bazilevs & Hughes). The P1 slip
+            crosses the faceted walls, and the full term then puts a drag of the order of
+            |u.n| |u - w| on the flow (``CD_leak``: 38 % of the coarse C_D at 6 deg, first
+            order in h); with "normal" the wall law alone sets the tangential stress (README,
+            "Where the drag comes from").
     """
 
     speed_m_s: float = 0.50
@@ -159,6 +166,7 @@ class GliderCase:
     linear_solver: str = "lu"
     checkpoint_every: int = 20
     grad_div: float = GLIDER_GRAD_DIV
+    wall_inflow: str = "normal"
 
     def __post_init__(self):
         check_ranges("glider_case", self, {
@@ -177,6 +185,7 @@ class GliderCase:
             "linear_solver": (self.linear_solver in LINEAR_SOLVERS, "|".join(LINEAR_SOLVERS)),
             "checkpoint_every": (self.checkpoint_every >= 0, ">= 0 pseudo steps (0: never)"),
             "grad_div": (self.grad_div >= 0, ">= 0 (0: off)"),
+            "wall_inflow": (self.wall_inflow in WALL_INFLOWS, "|".join(WALL_INFLOWS)),
         })
         if self.out_of_core and self.linear_solver != "lu":
             raise ParameterError("glider_case.out_of_core", self.out_of_core,
@@ -275,7 +284,8 @@ class GliderFlow:
         self.walls = tuple(t for t in BODY_TAGS if t in present)
         U = case.speed_m_s
         boundaries = [Inlet(INLET, (U, 0.0, 0.0)), Outlet(OUTLET), Slip(SIDE, 1),
-                      Slip(TOP_BOTTOM, 2), *(Wall(t, case.wall_law) for t in self.walls)]
+                      Slip(TOP_BOTTOM, 2),
+                      *(Wall(t, case.wall_law, case.wall_inflow) for t in self.walls)]
         if SYMMETRY in present:
             boundaries.append(Slip(SYMMETRY, 1))
         turbulence = None

@@ -179,6 +179,9 @@ class GliderMesh:
 
     Attributes:
         wing_size: cell size on the wings / c.
+        edge_size: cell size at the wings' leading and trailing edges / c (0: the wing
+            size). The leading-edge radius of a 9 % section is 0.009 c, under one coarse
+            wing cell.
         hull_size: cell size on the hull / L.
         wake_size: cell size in the wake box behind the wings and hull / c.
         far_size: cell size at the box walls / L.
@@ -187,6 +190,7 @@ class GliderMesh:
     """
 
     wing_size: float = 0.03
+    edge_size: float = 0.0
     hull_size: float = 0.02
     wake_size: float = 0.3
     far_size: float = 0.5
@@ -196,6 +200,8 @@ class GliderMesh:
     def __post_init__(self):
         check_ranges("mesh", self, {
             "wing_size": (0 < self.wing_size <= 1, "(0, 1] chords"),
+            "edge_size": (0 <= self.edge_size <= self.wing_size,
+                          "[0, wing_size] chords (0: the wing size)"),
             "hull_size": (0 < self.hull_size <= 0.5, "(0, 0.5] hull lengths"),
             "wake_size": (self.wake_size > 0, "> 0 chords"),
             "far_size": (self.far_size > 0, "> 0 hull lengths"),
@@ -207,13 +213,13 @@ class GliderMesh:
 MESH_PRESETS = {
     "tiny": GliderMesh(wing_size=0.35, hull_size=0.10, wake_size=1.2, far_size=1.0,
                        growth=0.5, wake_length=0.0),
-    "coarse": GliderMesh(),
-    "default": GliderMesh(wing_size=0.02, hull_size=0.014, wake_size=0.2, far_size=0.4,
-                          growth=0.2),
-    "fine": GliderMesh(wing_size=0.014, hull_size=0.01, wake_size=0.14, far_size=0.3,
-                       growth=0.15),
-    "xfine": GliderMesh(wing_size=0.01, hull_size=0.007, wake_size=0.1, far_size=0.25,
-                        growth=0.11),
+    "coarse": GliderMesh(edge_size=0.01),
+    "default": GliderMesh(wing_size=0.02, edge_size=0.007, hull_size=0.014, wake_size=0.2,
+                          far_size=0.4, growth=0.2),
+    "fine": GliderMesh(wing_size=0.014, edge_size=0.005, hull_size=0.01, wake_size=0.14,
+                       far_size=0.3, growth=0.15),
+    "xfine": GliderMesh(wing_size=0.01, edge_size=0.0035, hull_size=0.007, wake_size=0.1,
+                        far_size=0.25, growth=0.11),
 }
 """``tiny`` is for tests only; ``coarse`` runs on 2 cores with the LU solver; ``default``,
 ``fine`` and ``xfine`` (each about 0.7 times the sizes of the one before) run on 2 cores with
@@ -490,6 +496,21 @@ def wetted_areas_m2(model: GliderModel) -> dict[str, float]:
     return areas
 
 
+def _wing_edges(gmsh_model, surfaces: list[int]) -> list[int]:
+    """The spanwise curves of the wing surfaces: their leading and trailing edges.
+
+    A curve whose bounding box is longer in y than 10 times its extent in x and z.
+    """
+    curves = {abs(c) for _, c in gmsh_model.getBoundary([(2, s) for s in surfaces],
+                                                          combined=False, oriented=False)}
+    edges = []
+    for c in sorted(curves):
+        x0, y0, z0, x1, y1, z1 = gmsh_model.getBoundingBox(1, c)
+        if y1 - y0 > 10 * max(x1 - x0, z1 - z0):
+            edges.append(c)
+    return edges
+
+
 def _size_field(gmsh_model, model: GliderModel, mesh: GliderMesh, groups: dict, box_hi):
     """Cell size: fine on the body, growing linearly with the distance, refined in the wake."""
     g = model.glider
@@ -507,6 +528,14 @@ def _size_field(gmsh_model, model: GliderModel, mesh: GliderMesh, groups: dict, 
         f.setNumber(dist, "Sampling", 30)
         grow = f.add("MathEval")
         f.setString(grow, "F", f"Min({h} + {mesh.growth} * F{dist}, {h_far})")
+        fields.append(grow)
+    edges = _wing_edges(gmsh_model, [s for t in (WING_RIGHT, WING_LEFT) for s in groups[t]])
+    if 0 < mesh.edge_size < mesh.wing_size and edges:
+        dist = f.add("Distance")
+        f.setNumbers(dist, "CurvesList", edges)
+        f.setNumber(dist, "Sampling", 400)
+        grow = f.add("MathEval")
+        f.setString(grow, "F", f"Min({mesh.edge_size * c} + {mesh.growth} * F{dist}, {h_far})")
         fields.append(grow)
     if mesh.wake_length > 0:
         lo, hi = body_extent(model)
