@@ -846,17 +846,20 @@ def test_max_efficiency_gain_only_between_bracketed_maxima():
 @pytest.mark.slow
 def test_sst_coarse_glider_converges_at_8_deg(tmp_path):
     """The coarse rigid glider with SST at 0.50 m/s converges at 6 deg and, from that flow, at
-    8 deg, with C_L near the 2-rank polar's 0.4766 (k free at the wall-function walls; with
-    the k wall value of version 0.3.0, 8 deg cycled for 200 steps with C_L 0.07-0.58)."""
+    8 deg, with C_L and C_D near the 2-rank runs' (6 deg from uniform flow: 0.4682, 0.0468;
+    8 deg in the bench polar: 0.6091). With the weak walls' inflow term on u.n the leak
+    is no part of the drag, the friction is below the laminar flat-plate line of the wetted
+    area (0.0175) and SST keeps the wings' boundary layers laminar (no facet with
+    nu_t > nu)."""
     rows = run_glider_polar(GliderCase(aoa_deg=[6.0, 8.0]), tmp_path, comm=MPI.COMM_SELF,
                             fields=False)
     assert [r["converged"] for r in rows] == [True, True]
     assert rows[1]["start_alpha_deg"] == 6.0
-    assert rows[1]["CL"] == pytest.approx(0.4766, rel=0.01)
+    assert rows[0]["CL"] == pytest.approx(0.4682, rel=0.01)
+    assert rows[0]["CD"] == pytest.approx(0.0468, rel=0.02)
+    assert rows[1]["CL"] == pytest.approx(0.6091, rel=0.01)
     assert rows[1]["CL"] > rows[0]["CL"]
-    # a third of the drag is momentum leaking into the faceted weak walls (measured 0.38 at
-    # 6 deg); the pressure side's boundary layer stays laminar (2 % turbulent at 6 deg) and
-    # the suction side turns turbulent further forward as the angle grows
-    assert 0.2 < rows[0]["CD_leak"] / rows[0]["CD"] < 0.6
-    assert rows[0]["wing_turbulent_lower"] < 0.1 and rows[1]["wing_turbulent_lower"] < 0.1
-    assert rows[1]["wing_turbulent_upper"] > rows[0]["wing_turbulent_upper"] > 0.1
+    for r in rows:
+        assert abs(r["CD_leak"]) < 0.01 * r["CD"], r["CD_leak"]
+        assert 0.01 < r["CD_viscous"] < 0.0175, r["CD_viscous"]
+        assert r["wing_turbulent_upper"] < 0.05 and r["wing_turbulent_lower"] < 0.05

@@ -133,10 +133,11 @@ class GliderCase:
             Not part of the resume hash.
         grad_div: factor c_C of the flow's grad-div term, >= 0. The default 5 (Taylor-Hood's)
             gave every glider result in the README; it locks P1 velocities (README, "P1-P1
-            and grad-div": on the coarse glider at 6 deg C_L 0.3871 with it, 0.3259 with
-            ``P1_GRAD_DIV`` = 0), but without it the coarse polar converges only with
-            ``cfl_max`` 30 and is antisymmetric only to 3.6 % of C_L(8 deg) (0.54 % with
-            it), so it stays the default until the glider converges well without it.
+            and grad-div", measured with the full inflow term before session 41: on the
+            coarse glider at 6 deg C_L 0.3871 with it, 0.3259 with ``P1_GRAD_DIV`` = 0),
+            but without it the coarse polar converged only with ``cfl_max`` 30 and was
+            antisymmetric only to 3.6 % of C_L(8 deg) (0.54 % with it), so it stays the
+            default until the glider converges well without it.
         wall_inflow: what the weak walls' inflow term acts on (:class:`~fsi.fluid.ns.Wall`):
             "normal" (default: (u - w).n) or "full" (u - w, Bazilevs & Hughes). The P1 slip
             crosses the faceted walls, and the full term then puts a drag of the order of
