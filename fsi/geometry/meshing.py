@@ -46,6 +46,22 @@ def mesh_from_gmsh(
         return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)
 
 
+def distance_size_field(model, entities: str, tags: list[int], h_wall: float, growth: float,
+                        h_far: float, sampling: int = 400) -> int:
+    """A gmsh field h = min(h_wall + growth d, h_far), d the distance from the entities.
+
+    ``entities`` is "CurvesList" or "SurfacesList" (``tags`` are their gmsh tags), sampled
+    with ``sampling`` points per entity (per direction on surfaces). Returns the field's tag.
+    """
+    f = model.mesh.field
+    dist = f.add("Distance")
+    f.setNumbers(dist, entities, tags)
+    f.setNumber(dist, "Sampling", sampling)
+    size = f.add("MathEval")
+    f.setString(size, "F", f"Min({h_wall} + {growth} * F{dist}, {h_far})")
+    return size
+
+
 def size_growing_from(model, curves: list[int], h_wall: float, growth: float,
                       h_far: float) -> None:
     """Cell size h = min(h_wall + growth d, h_far), d the distance from ``curves`` (2D).
@@ -53,13 +69,8 @@ def size_growing_from(model, curves: list[int], h_wall: float, growth: float,
     Set as the background field, with the sizes from points, boundaries and curvature off,
     so that it alone sets the cell size.
     """
-    f = model.mesh.field
-    dist = f.add("Distance")
-    f.setNumbers(dist, "CurvesList", curves)
-    f.setNumber(dist, "Sampling", 400)
-    size = f.add("MathEval")
-    f.setString(size, "F", f"Min({h_wall} + {growth} * F{dist}, {h_far})")
-    f.setAsBackgroundMesh(size)
+    model.mesh.field.setAsBackgroundMesh(
+        distance_size_field(model, "CurvesList", curves, h_wall, growth, h_far))
     gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
     gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
     gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)

@@ -513,6 +513,8 @@ def _wing_edges(gmsh_model, surfaces: list[int]) -> list[int]:
 
 def _size_field(gmsh_model, model: GliderModel, mesh: GliderMesh, groups: dict, box_hi):
     """Cell size: fine on the body, growing linearly with the distance, refined in the wake."""
+    from fsi.geometry.meshing import distance_size_field
+
     g = model.glider
     L, c = g.hull_length_m, g.chord_m
     f = gmsh_model.mesh.field
@@ -521,22 +523,14 @@ def _size_field(gmsh_model, model: GliderModel, mesh: GliderMesh, groups: dict, 
     for tags, h in (((WING_RIGHT, WING_LEFT), mesh.wing_size * c),
                     ((HULL, FIN), mesh.hull_size * L)):
         surfaces = [s for t in tags for s in groups[t]]
-        if not surfaces:
-            continue
-        dist = f.add("Distance")
-        f.setNumbers(dist, "SurfacesList", surfaces)
-        f.setNumber(dist, "Sampling", 30)
-        grow = f.add("MathEval")
-        f.setString(grow, "F", f"Min({h} + {mesh.growth} * F{dist}, {h_far})")
-        fields.append(grow)
-    edges = _wing_edges(gmsh_model, [s for t in (WING_RIGHT, WING_LEFT) for s in groups[t]])
-    if 0 < mesh.edge_size < mesh.wing_size and edges:
-        dist = f.add("Distance")
-        f.setNumbers(dist, "CurvesList", edges)
-        f.setNumber(dist, "Sampling", 400)
-        grow = f.add("MathEval")
-        f.setString(grow, "F", f"Min({mesh.edge_size * c} + {mesh.growth} * F{dist}, {h_far})")
-        fields.append(grow)
+        if surfaces:
+            fields.append(distance_size_field(gmsh_model, "SurfacesList", surfaces, h,
+                                              mesh.growth, h_far, sampling=30))
+    if 0 < mesh.edge_size < mesh.wing_size:
+        edges = _wing_edges(gmsh_model, [s for t in (WING_RIGHT, WING_LEFT) for s in groups[t]])
+        if edges:
+            fields.append(distance_size_field(gmsh_model, "CurvesList", edges,
+                                              mesh.edge_size * c, mesh.growth, h_far))
     if mesh.wake_length > 0:
         lo, hi = body_extent(model)
         wake = f.add("Box")
