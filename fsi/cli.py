@@ -284,6 +284,7 @@ def _polar(args) -> int:
                  "wall_law": args.wall_law, "wall_inflow": args.wall_inflow,
                  "unsteady_time_c": args.unsteady_time,
                  "unsteady_dt_c": args.unsteady_dt, "velocity_degree": args.velocity_degree,
+                 "grad_div": args.grad_div,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(polar, overrides)
     _override(mesh, {"farfield_chords": args.farfield, "y_plus": args.y_plus,
@@ -417,6 +418,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "the tangential wall stress is the wall law's alone) or full (u - w)")
     p.add_argument("--velocity-degree", type=int, help="2 (default: P2-P1) or 1 (P1-P1, as "
                    "the glider; SST with --wall-law spalding needs it)")
+    p.add_argument("--grad-div", type=float, help="grad-div factor c_C >= 0 (default: 0 on "
+                   "P1, 5 on P2-P1, 50 on P2-P1 with SST)")
     p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 300)")
     _unsteady_options(p, "march an angle whose steady solve does not converge in time for "
                       "this many convective times c/U (unsteady RANS) and report the means "

@@ -94,6 +94,34 @@ def test_p1_section_flow_agrees_with_taylor_hood():
     assert row[1]["CD_pressure"] == pytest.approx(row[2]["CD_pressure"], abs=0.004)
 
 
+@pytest.mark.slow
+def test_p1_grad_div_adds_a_pressure_drag_first_order_in_h():
+    """Why the glider runs without grad-div: on the NACA 0009 section at the glider's Re_c
+    3e4 (SST, Spalding walls at y+ 50 and 24.5, 33 and 67 cells per side, 0 deg) c_C = 5
+    adds a pressure drag that falls with the mesh (measured 0.0105 and 0.0051 against
+    0.0033 and 0.0029 without it), while without grad-div the pressure drag changes by
+    13 %. Asserted: that change < 20 %, c_C = 5 at least doubles the coarse mesh's pressure
+    drag and its excess at least halves with the cells' size."""
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    cd_p = {}
+    for cc in (0.0, 5.0):
+        case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[0.0],
+                         model="sst", wall_law="spalding", velocity_degree=1, grad_div=cc)
+        for cells, y_plus in ((33, 50.0), (67, 24.5)):
+            flow = SectionFlow(case, AirfoilMesh(surface_cells=cells, y_plus=y_plus),
+                               MPI.COMM_SELF)
+            row = flow.solve(0.0)
+            assert row["converged"]
+            cd_p[cc, cells] = row["CD_pressure"]
+    assert cd_p[0.0, 67] == pytest.approx(cd_p[0.0, 33], rel=0.2)
+    assert cd_p[5.0, 33] > 2 * cd_p[0.0, 33]
+    assert cd_p[5.0, 67] - cd_p[0.0, 67] < 0.5 * (cd_p[5.0, 33] - cd_p[0.0, 33])
+
+
 def test_case_file_is_read_and_checked(tmp_path):
     """A case file sets the polar; an unknown key is refused naming it (exit 2)."""
     bad = tmp_path / "bad.toml"
@@ -113,6 +141,7 @@ def test_case_file_is_read_and_checked(tmp_path):
     (["--unsteady-dt", "1"], "unsteady_dt_c"),
     (["--unsteady-time", "0.05"], "unsteady_time_c"),
     (["--velocity-degree", "3"], "velocity_degree"),
+    (["--grad-div", "-2"], "grad_div"),
     (["--model", "sst", "--wall-law", "spalding"], "velocity_degree"),
 ])
 def test_bad_input_is_refused(tmp_path, args, name):

@@ -95,6 +95,9 @@ class PolarCase:
         unsteady_dt_c: the time step of that march [c/U].
         velocity_degree: 2 (default: Taylor-Hood P2-P1) or 1 (P1-P1 with PSPG, the glider's
             discretisation; SST on Spalding walls needs it, :mod:`fsi.fluid.wallfunction`).
+        grad_div: factor c_C of the grad-div term, >= 0, or -1 (default) for the
+            discretisation's own: 0 on P1 (:data:`~fsi.fluid.ns.P1_GRAD_DIV`), on Taylor-Hood
+            5 laminar and 50 with SST (:data:`~fsi.fluid.rans.BOUNDARY_LAYER_GRAD_DIV`).
     """
 
     profile: str = "naca0016"
@@ -114,6 +117,7 @@ class PolarCase:
     unsteady_time_c: float = 0.0
     unsteady_dt_c: float = 0.01
     velocity_degree: int = 2
+    grad_div: float = -1.0
 
     def __post_init__(self):
         if not self.chord_m > 0:
@@ -147,6 +151,8 @@ class PolarCase:
             raise ParameterError("velocity_degree", self.velocity_degree,
                                  "1 with SST on Spalding walls (the wall function is made "
                                  "for P1)")
+        if not (self.grad_div >= 0 or self.grad_div == -1):
+            raise ParameterError("grad_div", self.grad_div, ">= 0, or -1 for the default")
         if not 0 < self.unsteady_dt_c <= 0.5:
             raise ParameterError("unsteady_dt_c", self.unsteady_dt_c, "(0, 0.5] c/U")
         if self.unsteady_time_c < 0 or 0 < self.unsteady_time_c < 10 * self.unsteady_dt_c:
@@ -206,6 +212,12 @@ SOFT_WALL = 3
 """Facet tag of the part of the wall aft of ``soft_from_x_m`` (the coupling moves it)."""
 
 
+def _grad_div(case: PolarCase, taylor_hood: float) -> float:
+    """c_C of a section's flow: the case's, or the default of its velocity degree."""
+    return case.grad_div if case.grad_div >= 0 else grad_div_for(case.velocity_degree,
+                                                                  taylor_hood)
+
+
 def _split_wall(mesh, tags, x_m: float):
     """The facet tags with the wall facets whose midpoint lies aft of x_m retagged SOFT_WALL."""
     fdim = mesh.topology.dim - 1
@@ -257,7 +269,7 @@ class SectionFlow:
                                     velocity_degree=case.velocity_degree)
         if turbulence is None:
             settings = FlowSettings(degree=case.velocity_degree,
-                                    grad_div=grad_div_for(case.velocity_degree),
+                                    grad_div=_grad_div(case, FlowSettings.grad_div),
                                     cfl_initial=5.0, cfl_growth=1.3, cfl_max=1e4,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations)
         else:  # as on the TMR flat plate
@@ -269,8 +281,7 @@ class SectionFlow:
             # 2 ranks). Chord steps took 25 s here but diverged on a 24 x 32 flat plate.
             settings = FlowSettings(degree=case.velocity_degree,
                                     cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
-                                    grad_div=grad_div_for(case.velocity_degree,
-                                                          BOUNDARY_LAYER_GRAD_DIV),
+                                    grad_div=_grad_div(case, BOUNDARY_LAYER_GRAD_DIV),
                                     lag_tau=True,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations,
                                     jacobian_lag=6)
