@@ -454,7 +454,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cfl-max", type=float, help="pseudo-time CFL cap, >= 2 (default 100; "
                    "10-20 where the default diverges)")
     p.add_argument("--grad-div", type=float, help="grad-div factor c_C of the P1 flow, >= 0 "
-                   "(default 5; 0 removes the P1 locking, and then needs --cfl-max 30, README)")
+                   "(default 0: on P1 the term locks and adds a pressure drag first order in "
+                   "h; 5 until version 0.5.0)")
     p.add_argument("--wall-inflow", choices=("full", "normal"),
                    help="what the weak walls' inflow term acts on: normal ((u - w).n, default: "
                    "the tangential wall stress is the wall law's alone) or full (u - w: "

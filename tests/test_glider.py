@@ -320,9 +320,10 @@ def test_polar_resumes_and_recomputes_on_change(tmp_path):
     assert [r["alpha_deg"] for r in rows] == [-2.0, 0.0, 2.0]
     after = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "points").glob("*.json")}
     assert all(after[k] == v for k, v in stamps.items()) and len(after) == 3
-    # the symmetric glider's drag is even in alpha (tiny meshes, not mirror images: 0.96 %)
+    # the symmetric glider's drag is even in alpha (tiny meshes, not mirror images: 2.8 %
+    # without grad-div, 0.96 % with c_C 5; the coarse polar's is 0.3 %)
     summary = json.loads((tmp_path / "glider_polar.json").read_text())
-    assert summary["CD_asymmetry"] < 0.02
+    assert summary["CD_asymmetry"] < 0.04
     csv = (tmp_path / "glider_polar.csv").read_text().splitlines()
     assert csv[0] == "alpha_deg,CL,CD,CM_pitch,CM_roll,eta,converged,iterations,wall_time_s"
     assert len(csv) == 4
@@ -846,20 +847,21 @@ def test_max_efficiency_gain_only_between_bracketed_maxima():
 @pytest.mark.slow
 def test_sst_coarse_glider_converges_at_8_deg(tmp_path):
     """The coarse rigid glider with SST at 0.50 m/s converges at 6 deg and, from that flow, at
-    8 deg, with C_L and C_D near the 2-rank runs' (6 deg from uniform flow: 0.4682, 0.0468;
-    8 deg in the bench polar: 0.6091). With the weak walls' inflow term on u.n the leak
-    is no part of the drag, the friction is below the laminar flat-plate line of the wetted
-    area (0.0175) and SST keeps the wings' boundary layers laminar (no facet with
-    nu_t > nu)."""
+    8 deg, with C_L and C_D near the 2-rank runs' (no grad-div, the default since session
+    42; 6 deg from uniform flow: 0.4634, 0.0391; 8 deg in the bench polar: 0.5991). With the
+    weak walls' inflow term on u.n the leak is a small part of the drag (measured -2.6 % and
+    -3.4 % at 6 and 8 deg; with grad-div 0.2 %), the friction is below the laminar
+    flat-plate line of the wetted area (0.0175) and SST keeps the wings' boundary layers
+    laminar (no facet with nu_t > nu)."""
     rows = run_glider_polar(GliderCase(aoa_deg=[6.0, 8.0]), tmp_path, comm=MPI.COMM_SELF,
                             fields=False)
     assert [r["converged"] for r in rows] == [True, True]
     assert rows[1]["start_alpha_deg"] == 6.0
-    assert rows[0]["CL"] == pytest.approx(0.4682, rel=0.01)
-    assert rows[0]["CD"] == pytest.approx(0.0468, rel=0.02)
-    assert rows[1]["CL"] == pytest.approx(0.6091, rel=0.01)
+    assert rows[0]["CL"] == pytest.approx(0.4634, rel=0.01)
+    assert rows[0]["CD"] == pytest.approx(0.0391, rel=0.02)
+    assert rows[1]["CL"] == pytest.approx(0.5991, rel=0.01)
     assert rows[1]["CL"] > rows[0]["CL"]
     for r in rows:
-        assert abs(r["CD_leak"]) < 0.01 * r["CD"], r["CD_leak"]
+        assert abs(r["CD_leak"]) < 0.05 * r["CD"], r["CD_leak"]
         assert 0.01 < r["CD_viscous"] < 0.0175, r["CD_viscous"]
         assert r["wing_turbulent_upper"] < 0.05 and r["wing_turbulent_lower"] < 0.05

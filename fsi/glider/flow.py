@@ -39,6 +39,7 @@ from fsi.errors import ConvergenceError, ParameterError, check_ranges
 from fsi.fluid.ns import (
     LINEAR_SOLVERS,
     MONITOR_WINDOW,
+    P1_GRAD_DIV,
     WALL_INFLOWS,
     WALL_LAWS,
     FlowSettings,
@@ -76,9 +77,11 @@ MODELS = ("laminar", "sst")
 ILU_MAX_IT = 200
 """GMRES iterations of a flow step with ``linear_solver = "ilu"`` before its preconditioner is
 rebuilt (and the step fails if that does not help)."""
-GLIDER_GRAD_DIV = 5.0
-"""grad-div factor of the glider's P1 flow (``GliderCase.grad_div``): Taylor-Hood's 5, not
-:data:`~fsi.fluid.ns.P1_GRAD_DIV`, until the glider's polars converge well without it."""
+GLIDER_GRAD_DIV = P1_GRAD_DIV
+"""grad-div factor of the glider's P1 flow (``GliderCase.grad_div``): none, as on the P1
+sections. On P1 velocities the term adds a pressure drag first order in h (README, "P1-P1 and
+grad-div"); through session 41 the glider kept Taylor-Hood's 5, which also made up for the lift
+that the weak walls' full inflow term took (session 41 removed that term)."""
 COLUMNS = ["alpha_deg", "CL", "CD", "CM_pitch", "CM_roll", "eta", "converged", "iterations",
            "wall_time_s"]
 LAB_SPEED_M_S = 0.50
@@ -131,13 +134,11 @@ class GliderCase:
             start (:func:`~fsi.glider.polar.run_glider_polar`); 0: never. Not while SST is
             still developing from uniform flow (its frozen steps and the floor's release).
             Not part of the resume hash.
-        grad_div: factor c_C of the flow's grad-div term, >= 0. The default 5 (Taylor-Hood's)
-            gave every glider result in the README; it locks P1 velocities (README, "P1-P1
-            and grad-div", measured with the full inflow term before session 41: on the
-            coarse glider at 6 deg C_L 0.3871 with it, 0.3259 with ``P1_GRAD_DIV`` = 0),
-            but without it the coarse polar converged only with ``cfl_max`` 30 and was
-            antisymmetric only to 3.6 % of C_L(8 deg) (0.54 % with it), so it stays the
-            default until the glider converges well without it.
+        grad_div: factor c_C of the flow's grad-div term, >= 0 (default 0,
+            :data:`GLIDER_GRAD_DIV`). With 5 (Taylor-Hood's, the default through session 41) the
+            coarse glider at 6 deg had C_L 0.4682 and C_D 0.0468 against 0.4634 and 0.0391
+            without; the difference is a pressure drag that falls with the mesh (README,
+            "P1-P1 and grad-div").
         wall_inflow: what the weak walls' inflow term acts on (:class:`~fsi.fluid.ns.Wall`):
             "normal" (default: (u - w).n) or "full" (u - w, Bazilevs & Hughes). The P1 slip
             crosses the faceted walls, and the full term then puts a drag of the order of
