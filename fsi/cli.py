@@ -298,10 +298,10 @@ def _polar(args) -> int:
 def _glider(args) -> int:
     from fsi.config import read_case
     from fsi.fluid.polar import parse_aoa
-    from fsi.glider.polar import CASE_TABLES, run_glider_polar
+    from fsi.glider.polar import CASE_TABLES, case_mesh, run_glider_polar
 
-    parts = read_case(args.case, CASE_TABLES) if args.case else {
-        name: cls() for name, cls in CASE_TABLES.items()}
+    parts = read_case(args.case, CASE_TABLES, raw=("mesh",)) if args.case else {
+        **{name: cls() for name, cls in CASE_TABLES.items()}, "mesh": {}}
     case, glider = parts["glider_case"], parts["glider"]
     overrides = {"preset": args.preset, "speed_m_s": args.speed, "model": args.model,
                  "scale": args.scale, "max_iterations": args.max_it, "cfl_max": args.cfl_max,
@@ -316,7 +316,8 @@ def _glider(args) -> int:
                        "incidence_deg": args.incidence, "fin": args.fin})
     case.__post_init__()
     glider.__post_init__()
-    rows = run_glider_polar(case, args.out, glider, parts["domain"], force=args.force,
+    mesh = case_mesh(case, parts["mesh"])  # the preset's sizes, or the case file's
+    rows = run_glider_polar(case, args.out, glider, parts["domain"], mesh, force=args.force,
                             retry=args.retry, start_dir=args.start_from,
                             compute=not args.status)
     if args.status:
@@ -481,7 +482,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="compute nothing: show each angle's state in OUT for these options "
                    "(done, not converged, in progress at its checkpoint, not computed)")
     p.add_argument("--case", help="case file (TOML, tables [glider_case], [glider], "
-                   "[domain]); the resolved case is written to OUT/case.toml")
+                   "[domain], and [mesh]: cell sizes that differ from the preset's); the "
+                   "resolved case is written to OUT/case.toml")
     p.add_argument("--out", required=True, help="results directory")
     _common(p)
     p.set_defaults(run=_glider)

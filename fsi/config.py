@@ -62,11 +62,14 @@ def to_table(obj) -> dict:
     return {k: v for k, v in dataclasses.asdict(obj).items() if v is not None}
 
 
-def read_case(path: str | Path, tables: dict[str, type], defaults: dict | None = None) -> dict:
+def read_case(path: str | Path, tables: dict[str, type], defaults: dict | None = None,
+              raw: tuple[str, ...] = ()) -> dict:
     """Read a case file; return ``{table: dataclass instance}`` for every known table.
 
     Missing tables and keys get the values of ``defaults[table]`` (the instances the command
     uses without a case file) or else the dataclass defaults; an unknown table is refused.
+    The tables named in ``raw`` are returned as they are (``{}`` if absent), for the caller
+    to build once it knows their defaults (a glider's ``[mesh]`` overrides its preset).
     """
     defaults = defaults or {}
     try:
@@ -76,15 +79,26 @@ def read_case(path: str | Path, tables: dict[str, type], defaults: dict | None =
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError("--case", str(path), "valid TOML", str(exc)) from None
     for name in data:
-        if name not in tables and name != "results":
-            raise ParameterError(name, "[table]", "tables " + ", ".join(tables), "unknown table")
-    return {name: from_table(cls, data.get(name, {}), name, defaults.get(name))
-            for name, cls in tables.items()}
+        if name not in tables and name not in raw and name != "results":
+            raise ParameterError(name, "[table]", "tables " + ", ".join((*tables, *raw)),
+                                 "unknown table")
+    parts = {name: from_table(cls, data.get(name, {}), name, defaults.get(name))
+             for name, cls in tables.items()}
+    for name in raw:
+        parts[name] = data.get(name, {})
+        if not isinstance(parts[name], dict):
+            raise ParameterError(name, parts[name], "a table")
+    return parts
 
 
 def write_case(path: str | Path, parts: dict, results: dict | None = None) -> None:
-    """Write the resolved case (every default filled in), optionally with a results table."""
-    data = {name: to_table(obj) for name, obj in parts.items()}
+    """Write the resolved case (every default filled in), optionally with a results table.
+
+    ``parts``: table name -> dataclass instance, or a plain dict written as it is (an empty
+    one is left out).
+    """
+    data = {name: obj if isinstance(obj, dict) else to_table(obj)
+            for name, obj in parts.items() if not (isinstance(obj, dict) and not obj)}
     if results:
         data["results"] = results
     Path(path).write_text(tomli_w.dumps(data))

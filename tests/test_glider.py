@@ -72,6 +72,40 @@ def test_glider_cli_bad_input_exit_2(tmp_path):
         assert "Traceback" not in r.stderr and "not allowed" in r.stderr, r.stderr
 
 
+def test_a_written_case_file_runs_the_same_polar_with_its_mesh_table(tmp_path):
+    """``OUT/case.toml`` is the case: read back it gives the same hash (so the point is found
+    done), with the glider as given (the scale is applied once) and the ``[mesh]`` sizes that
+    differ from the preset's. Bad mesh sizes are refused, naming ``mesh.<key>``."""
+    import tomllib
+
+    case = tmp_path / "in.toml"
+    case.write_text('[glider_case]\npreset = "tiny"\nmodel = "laminar"\nmax_iterations = 60\n'
+                    'speed_m_s = 0.26\naoa_deg = [2.0]\n\n[mesh]\nwing_size = 0.3\n')
+    out = tmp_path / "out"
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "fsi.cli", "glider", "polar", *args,
+                               "--out", str(out)], capture_output=True, text=True)
+
+    r = cli("--case", str(case))
+    assert r.returncode == 0, r.stderr
+    written = tomllib.loads((out / "case.toml").read_text())
+    assert written["mesh"] == {"wing_size": 0.3}
+    assert written["glider"]["hull_length_m"] == GliderGeometry().hull_length_m
+    assert written["glider_case"]["scale"] == 0.0  # 0.50 / 0.26 = 1.92 again when read
+    summary = json.loads((out / "glider_polar.json").read_text())
+    assert summary["mesh"]["wing_size"] == 0.3
+    assert summary["glider"]["hull_length_m"] == pytest.approx(0.213 * 0.50 / 0.26)
+    r = cli("--case", str(out / "case.toml"), "--status")
+    assert r.returncode == 0 and "alpha +2.0 deg done before" in r.stderr, r.stderr
+    for table, name in (("[mesh]\nedge_size = 2.0\n", "mesh.edge_size"),
+                        ("[mesh]\nwing = 0.1\n", "mesh.wing"),
+                        ("mesh = 3\n", "mesh")):
+        case.write_text(table)
+        r = cli("--case", str(case), "--status")
+        assert r.returncode == 2 and name in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
 def test_warm_start_cfl_below_2_is_refused():
     with pytest.raises(ParameterError, match="glider_case.warm_cfl"):
         GliderCase(warm_cfl=1.0)

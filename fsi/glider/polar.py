@@ -30,6 +30,7 @@ import numpy as np
 from mpi4py import MPI
 
 import fsi
+from fsi.config import from_table, write_case
 from fsi.errors import ParameterError
 from fsi.glider.flow import (
     COLUMNS,
@@ -48,6 +49,19 @@ from fsi.results import read_json, write_csv, write_json
 log = logging.getLogger("fsi.glider")
 
 CASE_TABLES = {"glider_case": GliderCase, "glider": GliderGeometry, "domain": GliderDomain}
+"""The tables of a glider case file; it may also have ``[mesh]``: the cell sizes
+(:class:`GliderMesh`) that differ from those of its preset (:func:`case_mesh`)."""
+
+
+def case_mesh(case: GliderCase, table: dict | None = None) -> GliderMesh:
+    """The mesh sizes of ``case``: its preset's, with those a case file's ``[mesh]`` sets."""
+    return from_table(GliderMesh, table or {}, "mesh", default=mesh_preset(case.preset))
+
+
+def mesh_table(case: GliderCase, mesh: GliderMesh) -> dict:
+    """The ``[mesh]`` table of a case file: the sizes of ``mesh`` that differ from the preset's."""
+    preset = asdict(mesh_preset(case.preset))
+    return {k: v for k, v in asdict(mesh).items() if v != preset[k]}
 
 
 NOT_HASHED = ("aoa_deg",) + SOLVER_ONLY
@@ -311,11 +325,11 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
                 starts[old] = _start_path(_point_path(out, old))
         del flow
         gc.collect()  # the meshes no longer kept
-        _write_summary(out, case, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
+        _write_summary(out, case, base, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
                        lines, symmetric, comm)
     result = [rows[a] for a in sorted(rows)]
     if compute:
-        fit = _write_summary(out, case, g, domain, mesh_opts, scale, rows,
+        fit = _write_summary(out, case, base, g, domain, mesh_opts, scale, rows,
                              time.perf_counter() - t0, lines, symmetric, comm)
         if "CD_mean" in fit:
             log.info("%d of %d angles converged; mean C_D %.4f%s", fit["points_converged"],
@@ -326,9 +340,13 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     return result
 
 
-def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines, symmetric,
-                   comm):
-    """Write the polar's CSV, JSON, case file and figure; return its :func:`fit_summary`."""
+def _write_summary(out, case, base, g, domain, mesh_opts, scale, rows, elapsed, lines,
+                   symmetric, comm):
+    """Write the polar's CSV, JSON, case file and figure; return its :func:`fit_summary`.
+
+    The case file has the glider as given (``base``: the case's ``scale`` makes ``g`` of it),
+    so that ``--case OUT/case.toml`` runs the same polar again.
+    """
     table = [rows[a] for a in sorted(rows)]
     fit = fit_summary(table, symmetric)
     write_csv(out / "glider_polar.csv", COLUMNS, [[r[k] for k in COLUMNS] for r in table], comm)
@@ -340,9 +358,8 @@ def _write_summary(out, case, g, domain, mesh_opts, scale, rows, elapsed, lines,
         "case": asdict(case), "glider": asdict(g), "domain": asdict(domain),
         "mesh": asdict(mesh_opts), "elapsed_s": elapsed, **fit}, comm)
     if comm.rank == 0:
-        from fsi.config import write_case
-
-        write_case(out / "case.toml", {"glider_case": case, "glider": g, "domain": domain},
+        write_case(out / "case.toml", {"glider_case": case, "glider": base, "domain": domain,
+                                       "mesh": mesh_table(case, mesh_opts)},
                    {k: [v if isinstance(v, (bool, int)) else float(v) for v in
                         (r[k] for r in table)] for k in COLUMNS})
         _plot(out / "glider_polar.png", table, case, g, lines)
