@@ -492,6 +492,30 @@ def test_the_angle_after_a_failed_factorisation_converges(monkeypatch):
     assert again["converged"] and again["CL"] > 0.1
 
 
+def test_an_angle_whose_warm_start_diverges_is_solved_from_uniform_flow():
+    """The P1 NACA 0009 section at the glider's Re_c 3e4 (SST, Spalding walls, 33 cells per
+    side) diverged at 6 deg from its 0 deg flow (SST live from the first step, CFL to 200:
+    C_L -0.96 at step 14, NaN by step 52). The polar now solves such an angle again from
+    uniform flow, where SST starts frozen: it converges to the flow that 6 deg alone gives."""
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[0.0, 6.0],
+                     model="sst", wall_law="spalding", velocity_degree=1)
+    mesh = AirfoilMesh(surface_cells=33, y_plus=50.0)
+    polar = SectionFlow(case, mesh, MPI.COMM_SELF)
+    first = polar.solve(0.0)
+    assert first["converged"] and not first["restarted"]
+    row = polar.solve(6.0)
+    assert row["converged"] and row["restarted"]
+    alone = SectionFlow(case, mesh, MPI.COMM_SELF).solve(6.0)
+    assert alone["converged"] and not alone["restarted"]
+    for key in ("CL", "CD", "CM"):
+        assert row[key] == pytest.approx(alone[key], rel=1e-4, abs=1e-6), key
+
+
 def test_surface_distribution_integrates_to_the_forces():
     """C_p and C_f along NACA 0012 at Re 1000: the facet sums of -p m and tau_w give the
     pressure force exactly (midpoint rule, linear p) and the viscous force within 7 % of the

@@ -533,21 +533,43 @@ class SectionFlow:
             write_vtx(Path(out) / "turbulence.bp", [rans.k, rans.W, rans.eddy_viscosity()],
                       t=self.alpha)
 
-    def solve(self, alpha_deg: float) -> dict:
-        """Converge the flow at ``alpha_deg`` from the current state."""
-        self.set_alpha(alpha_deg)
-        t0 = time.perf_counter()
-        self.flow.save_state()
-        cl_saved = self.cl
+    def _converge_or_restore(self, cl_saved: float) -> tuple[bool, int]:
+        """:meth:`converge`: (converged, pseudo steps), or (False, -1) on divergence.
+
+        After a divergence the state of the last ``flow.save_state()`` and its farfield lift
+        ``cl_saved`` are back.
+        """
         try:
             report = self.converge()
-            converged, its = report.converged, report.iterations
+            return report.converged, report.iterations
         except ConvergenceError as exc:
-            log.warning("alpha = %g deg: %s", alpha_deg, exc)
+            log.warning("alpha = %g deg: %s", self.alpha, exc)
             self.flow.restore_state()
             self.cl = cl_saved
             self.flow.update_boundary_values()
-            converged, its = False, -1
+            return False, -1
+
+    def solve(self, alpha_deg: float) -> dict:
+        """Converge the flow at ``alpha_deg`` from the current state.
+
+        If the start from the previous angle's flow diverges, the angle is solved again from
+        uniform flow (:meth:`restart_from_freestream`: with SST the cold start holds the
+        turbulence frozen until the flow has settled, which the warm start cannot): the P1
+        NACA 0009 section with SST and wall functions diverged from its 0 deg flow at 6 deg
+        and converges from uniform flow (the test). Its row then has ``restarted`` True. If
+        that diverges too, the previous angle's flow is kept for the next angle.
+        """
+        self.set_alpha(alpha_deg)
+        t0 = time.perf_counter()
+        self.flow.save_state()
+        cl_saved, warm = self.cl, not self.at_freestream
+        converged, its = self._converge_or_restore(cl_saved)
+        restarted = its < 0 and warm
+        if restarted:
+            log.warning("alpha = %g deg: the start from the previous angle's flow diverged; "
+                        "again from uniform flow", alpha_deg)
+            self.restart_from_freestream()
+            converged, its = self._converge_or_restore(cl_saved)
         self.last_march = None
         stds = {"CL_std": 0.0, "CD_std": 0.0, "CM_std": 0.0}
         mode = "steady"
@@ -567,7 +589,7 @@ class SectionFlow:
             stds = {k: float("nan") for k in stds}
         row = {"alpha_deg": self.alpha, **coeffs, "converged": converged,
                "iterations": its, "wall_time_s": time.perf_counter() - t0, "mode": mode,
-               **stds}
+               **stds, "restarted": restarted}
         log.info("alpha %+6.2f deg: CL %+.4f CD %.5f CM %+.4f, reversed flow upper %.1f %% "
                  "lower %.1f %% (%s%s, %d it, %.1f s)", self.alpha, row["CL"], row["CD"],
                  row["CM"], 100 * row["reversed_upper"], 100 * row["reversed_lower"],

@@ -660,15 +660,24 @@ class RANSSolver:
         return f"|dW|max {u['dW']:.2e} |dk|/|k| {u['dk']:.2e}"
 
     def snapshot(self) -> tuple:
-        """A copy of k, ln(omega), the lagged velocity, the floor and the time levels."""
+        """A copy of k, ln(omega), the lagged velocity, the floor and the time levels.
+
+        Also the wall function's ln(omega) wall values: they are set again only when k and
+        omega are next updated, so a restart from uniform flow after a diverged solve kept
+        that solve's (the P1 section at 6 deg then diverged again where a fresh start
+        converged).
+        """
         levels = None if self._levels is None else [f.x.array.copy() for f in self._levels]
+        wall = None if self._W_wf is None else self._W_wf.x.array.copy()
         return (self.k.x.array.copy(), self.W.x.array.copy(), self.u_lag.x.array.copy(),
-                float(self._floor.value), levels)
+                float(self._floor.value), levels, wall)
 
     def restore(self, snap: tuple) -> None:
-        k, W, u, floor, levels = snap
+        k, W, u, floor, levels, wall = snap
         self.k.x.array[:], self.W.x.array[:], self.u_lag.x.array[:] = k, W, u
         self._floor.value = floor
+        if wall is not None:
+            self._W_wf.x.array[:] = wall
         if levels is not None and self._levels is not None:
             for f, a in zip(self._levels, levels, strict=True):
                 f.x.array[:] = a
