@@ -122,6 +122,36 @@ def test_p1_grad_div_adds_a_pressure_drag_first_order_in_h():
     assert cd_p[5.0, 67] - cd_p[0.0, 67] < 0.5 * (cd_p[5.0, 33] - cd_p[0.0, 33])
 
 
+@pytest.mark.slow
+def test_p1_section_pressure_drag_at_6_deg_falls_first_order_in_h():
+    """Why the glider's C_D is not mesh-converged: the P1 NACA 0009 section at the glider's
+    Re_c 3e4 and 6 deg (SST, Spalding walls, no grad-div, each mesh from uniform flow) has a
+    pressure drag that falls with the wall cells, measured 0.0197 / 0.0168 / 0.0147 on 47 /
+    67 / 96 cells per side (y+ 35 / 24.5 / 17: a refinement by 1.43), while at 0 deg it
+    changes by a few per cent. Asserted: it falls on each step, the observed order of the
+    two steps lies in [0.5, 2] (measured 1.0), and the fall is over 15 % in all."""
+    import math
+
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[6.0],
+                     model="sst", wall_law="spalding", velocity_degree=1)
+    cd_p = []
+    for cells, y_plus in ((47, 35.0), (67, 24.5), (96, 17.0)):
+        row = SectionFlow(case, AirfoilMesh(surface_cells=cells, y_plus=y_plus),
+                          MPI.COMM_SELF).solve(6.0)
+        assert row["converged"]
+        cd_p.append(row["CD_pressure"])
+    d1, d2 = cd_p[0] - cd_p[1], cd_p[1] - cd_p[2]
+    assert d1 > 0 and d2 > 0, cd_p
+    order = math.log(d1 / d2) / math.log(96 / 67)
+    assert 0.5 <= order <= 2.0, (order, cd_p)
+    assert cd_p[2] < 0.85 * cd_p[0], cd_p
+
+
 def test_case_file_is_read_and_checked(tmp_path):
     """A case file sets the polar; an unknown key is refused naming it (exit 2)."""
     bad = tmp_path / "bad.toml"
