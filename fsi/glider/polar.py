@@ -345,7 +345,8 @@ def _write_summary(out, case, base, g, domain, mesh_opts, scale, rows, elapsed, 
     """Write the polar's CSV, JSON, case file and figure; return its :func:`fit_summary`.
 
     The case file has the glider as given (``base``: the case's ``scale`` makes ``g`` of it),
-    so that ``--case OUT/case.toml`` runs the same polar again.
+    so that ``fsi glider polar --case OUT/case.toml`` runs the same polar again (deformed
+    ``sections`` are not in it: the soft glider's demo makes them from its inflations).
     """
     table = [rows[a] for a in sorted(rows)]
     fit = fit_summary(table, symmetric)
