@@ -325,11 +325,11 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
                 starts[old] = _start_path(_point_path(out, old))
         del flow
         gc.collect()  # the meshes no longer kept
-        _write_summary(out, case, base, g, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
+        _write_summary(out, case, base, domain, mesh_opts, scale, rows, time.perf_counter() - t0,
                        lines, symmetric, comm)
     result = [rows[a] for a in sorted(rows)]
     if compute:
-        fit = _write_summary(out, case, base, g, domain, mesh_opts, scale, rows,
+        fit = _write_summary(out, case, base, domain, mesh_opts, scale, rows,
                              time.perf_counter() - t0, lines, symmetric, comm)
         if "CD_mean" in fit:
             log.info("%d of %d angles converged; mean C_D %.4f%s", fit["points_converged"],
@@ -340,14 +340,15 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     return result
 
 
-def _write_summary(out, case, base, g, domain, mesh_opts, scale, rows, elapsed, lines,
+def _write_summary(out, case, base, domain, mesh_opts, scale, rows, elapsed, lines,
                    symmetric, comm):
     """Write the polar's CSV, JSON, case file and figure; return its :func:`fit_summary`.
 
-    The case file has the glider as given (``base``: the case's ``scale`` makes ``g`` of it),
-    so that ``fsi glider polar --case OUT/case.toml`` runs the same polar again (deformed
+    The JSON has the glider solved (``base`` scaled by ``scale``); the case file has it as
+    given, so that ``fsi glider polar --case OUT/case.toml`` runs the same polar again (deformed
     ``sections`` are not in it: the soft glider's demo makes them from its inflations).
     """
+    g = base.scaled(scale)
     table = [rows[a] for a in sorted(rows)]
     fit = fit_summary(table, symmetric)
     write_csv(out / "glider_polar.csv", COLUMNS, [[r[k] for k in COLUMNS] for r in table], comm)
