@@ -152,6 +152,34 @@ def test_p1_section_pressure_drag_at_6_deg_falls_first_order_in_h():
     assert cd_p[2] < 0.85 * cd_p[0], cd_p
 
 
+@pytest.mark.slow
+def test_p1_section_6_deg_drag_follows_the_first_cell_not_the_surface_cells():
+    """The two wall sizes of the family above taken apart (Re_c 3e4, 6 deg, from uniform
+    flow): at a 0.62 mm first cell (y+ 17) the surface cells are converged, 67 -> 96 per side
+    moving the pressure drag by 2 % (measured 0.0144 -> 0.0147) and C_L by 0.2 %, while at
+    67 per side the first cell 1.83 -> 0.62 mm (y+ 50 -> 17) lowers it by 40 % (0.0241 ->
+    0.0144) with C_L within 2 %. Asserted: under 5 % and 1 % for the surface cells, over 25 %
+    for the first cell with C_L within 5 %."""
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[6.0],
+                     model="sst", wall_law="spalding", velocity_degree=1)
+    rows = {}
+    for cells, y_plus in ((67, 17.0), (96, 17.0), (67, 50.0)):
+        row = SectionFlow(case, AirfoilMesh(surface_cells=cells, y_plus=y_plus),
+                          MPI.COMM_SELF).solve(6.0)
+        assert row["converged"] and row["reversed_upper"] < 0.05, (cells, y_plus, row)
+        rows[cells, y_plus] = row
+    fine, finer, thick = rows[67, 17.0], rows[96, 17.0], rows[67, 50.0]
+    assert abs(finer["CD_pressure"] / fine["CD_pressure"] - 1) < 0.05, rows
+    assert abs(finer["CL"] / fine["CL"] - 1) < 0.01, rows
+    assert fine["CD_pressure"] < 0.75 * thick["CD_pressure"], rows
+    assert abs(fine["CL"] / thick["CL"] - 1) < 0.05, rows
+
+
 def test_case_file_is_read_and_checked(tmp_path):
     """A case file sets the polar; an unknown key is refused naming it (exit 2)."""
     bad = tmp_path / "bad.toml"
