@@ -181,10 +181,16 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
         return cached["row"]
     if not compute:
         return None
+    log.info("roll +-%g mL: +%g mL on the right wing, -%g mL on the left, alpha 0, full model",
+             volume_mL, volume_mL, volume_mL)
     flow = GliderFlow(GliderModel(glider, 0.0, sections=(right, left), half=False), case, comm)
     row = flow.solve_with_restarts()
     flow.destroy()
     row = {"delta_inflation_mL": volume_mL, **{k: row[k] for k in ROLL_KEYS}}
+    log.info("roll +-%g mL: CM_roll %+.5f, CL %+.4f, CD %.4f (%s, %d steps, %.0f s)",
+             volume_mL, row["CM_roll"], row["CL"], row["CD"],
+             "converged" if row["converged"] else "NOT converged", row["iterations"],
+             row["wall_time_s"])
     if path is not None:
         write_json(path, {"hash": digest, "key": key, "row": row}, comm)
     return row
