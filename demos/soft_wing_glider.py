@@ -27,10 +27,11 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
   points are kept in ``U<speed>/roll/`` and reused like the polars' points.
 
 Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points). With SST
-(version 0.4.2, coarse, 2 cores) a warm-started angle takes 45-79 s, a start from uniform
-flow 82-86 s (0 and 15 mL, 0..10 deg). The laminar coarse
-paper study's 30 points (every 4 deg, version 0.2.0) took 3.4 min each on average, up to
-17.5 min for one that failed from all three starts.
+(version 0.5.0, coarse, about 100 000 cells, 2 cores, idle machine) an angle started from its
+neighbour's flow takes 66-90 s (21-25 pseudo steps) at 0-30 mL, a start from uniform flow
+about 140 s (54 steps); the inflated wings' separated flows take longer (120 mL: 85-173 s,
+and 6 deg diverged from the 4 deg flow after 646 s). A roll point (full model, 200 000
+cells) takes about 6 min.
 ``fsi study paper`` runs the same study as part of the paper's. Run:
 ``mpiexec -n 2 python demos/soft_wing_glider.py --out results/soft_wing_glider``
 """
