@@ -469,14 +469,23 @@ def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
 def test_roll_points_are_cached_like_polar_points(tmp_path):
     """A roll point (+-15 mL, full tiny model) is computed once: asked again, or with
     compute=False, it is read back; an uncached one with compute=False is None, and its
-    sections are not computed."""
-    from fsi.glider.softwing import SoftGliderRun, roll_point
+    sections are not computed.
+
+    Its moment is the lift that 15 mL on both wings adds at alpha 0 (the symmetric glider's
+    C_L), each wing's share acting on a lever inside the half-span: C_M,roll = C_L,sym y_c / b
+    with y_c between 0.2 and 0.5 of the semi-span (measured: 0.164 b / (b/2) = 0.33 here,
+    0.31-0.33 on the coarse SST glider at +-30..120 mL)."""
+    from fsi.glider.softwing import SoftGliderRun, roll_point, soft_polar
 
     run = SoftGliderRun(preset="tiny", model="laminar")
     sections, cache = tmp_path / "sections", tmp_path / "roll"
     row = roll_point(run, 0.26, 15.0, sections, MPI.COMM_SELF, cache=cache)
     # +15 mL on the right wing lifts it more: M_x = sum y F_z > 0 (x aft, y right, z up)
     assert row["converged"] and row["CM_roll"] > 0
+    (sym,) = soft_polar(run, 0.26, 15.0, [0.0], tmp_path / "sym", sections, MPI.COMM_SELF)
+    assert sym["converged"] and sym["CL"] > 0
+    lever = 2 * row["CM_roll"] / sym["CL"]  # y_c / (b / 2)
+    assert 0.2 < lever < 0.5, (row, sym)
     point = cache / "roll_015.0mL.json"
     stamp = point.stat().st_mtime_ns
     for compute in (True, False):
