@@ -1,6 +1,7 @@
 """`fsi polar`: output contract, a symmetric section, and refused input."""
 
 import csv
+import functools
 import json
 import subprocess
 import sys
@@ -11,6 +12,23 @@ import pytest
 CMD = [sys.executable, "-m", "fsi.cli", "polar"]
 SMALL = ["--profile", "naca0012", "--chord", "1", "--reynolds", "1000", "--nu", "1e-3",
          "--model", "laminar", "--farfield", "20", "--surface-cells", "60"]
+
+
+@functools.cache
+def _glider_section(cells: int, y_plus: float, alpha_deg: float, grad_div: float = -1.0) -> dict:
+    """The P1 NACA 0009 section at the glider's Re_c 3e4 (chord 0.06 m, 0.5 m/s; SST,
+    Spalding walls, ``cells`` per side, first cell at ``y_plus``), solved at ``alpha_deg``
+    from uniform flow on one rank: its polar row. Cached, so the slow mesh studies below
+    that share a mesh solve it once."""
+    from mpi4py import MPI
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[alpha_deg],
+                     model="sst", wall_law="spalding", velocity_degree=1, grad_div=grad_div)
+    return SectionFlow(case, AirfoilMesh(surface_cells=cells, y_plus=y_plus),
+                       MPI.COMM_SELF).solve(alpha_deg)
 
 
 def _re1000_section(**settings):
@@ -102,19 +120,10 @@ def test_p1_grad_div_adds_a_pressure_drag_first_order_in_h():
     0.0033 and 0.0029 without it), while without grad-div the pressure drag changes by
     13 %. Asserted: that change < 20 %, c_C = 5 at least doubles the coarse mesh's pressure
     drag and its excess at least halves with the cells' size."""
-    from mpi4py import MPI
-
-    from fsi.fluid.airfoil import AirfoilMesh
-    from fsi.fluid.polar import PolarCase, SectionFlow
-
     cd_p = {}
     for cc in (0.0, 5.0):
-        case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[0.0],
-                         model="sst", wall_law="spalding", velocity_degree=1, grad_div=cc)
         for cells, y_plus in ((33, 50.0), (67, 24.5)):
-            flow = SectionFlow(case, AirfoilMesh(surface_cells=cells, y_plus=y_plus),
-                               MPI.COMM_SELF)
-            row = flow.solve(0.0)
+            row = _glider_section(cells, y_plus, 0.0, grad_div=cc)
             assert row["converged"]
             cd_p[cc, cells] = row["CD_pressure"]
     assert cd_p[0.0, 67] == pytest.approx(cd_p[0.0, 33], rel=0.2)
@@ -132,17 +141,9 @@ def test_p1_section_pressure_drag_at_6_deg_falls_first_order_in_h():
     two steps lies in [0.5, 2] (measured 1.0), and the fall is over 15 % in all."""
     import math
 
-    from mpi4py import MPI
-
-    from fsi.fluid.airfoil import AirfoilMesh
-    from fsi.fluid.polar import PolarCase, SectionFlow
-
-    case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[6.0],
-                     model="sst", wall_law="spalding", velocity_degree=1)
     cd_p = []
     for cells, y_plus in ((47, 35.0), (67, 24.5), (96, 17.0)):
-        row = SectionFlow(case, AirfoilMesh(surface_cells=cells, y_plus=y_plus),
-                          MPI.COMM_SELF).solve(6.0)
+        row = _glider_section(cells, y_plus, 6.0)
         assert row["converged"]
         cd_p.append(row["CD_pressure"])
     d1, d2 = cd_p[0] - cd_p[1], cd_p[1] - cd_p[2]
@@ -160,17 +161,9 @@ def test_p1_section_6_deg_drag_follows_the_first_cell_not_the_surface_cells():
     67 per side the first cell 1.83 -> 0.62 mm (y+ 50 -> 17) lowers it by 40 % (0.0241 ->
     0.0144) with C_L within 2 %. Asserted: under 5 % and 1 % for the surface cells, over 25 %
     for the first cell with C_L within 5 %."""
-    from mpi4py import MPI
-
-    from fsi.fluid.airfoil import AirfoilMesh
-    from fsi.fluid.polar import PolarCase, SectionFlow
-
-    case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[6.0],
-                     model="sst", wall_law="spalding", velocity_degree=1)
     rows = {}
     for cells, y_plus in ((67, 17.0), (96, 17.0), (67, 50.0)):
-        row = SectionFlow(case, AirfoilMesh(surface_cells=cells, y_plus=y_plus),
-                          MPI.COMM_SELF).solve(6.0)
+        row = _glider_section(cells, y_plus, 6.0)
         assert row["converged"] and row["reversed_upper"] < 0.05, (cells, y_plus, row)
         rows[cells, y_plus] = row
     fine, finer, thick = rows[67, 17.0], rows[96, 17.0], rows[67, 50.0]
