@@ -29,9 +29,9 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
 Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points). With SST
 (version 0.5.0, coarse, about 100 000 cells, 2 cores, idle machine) an angle started from its
 neighbour's flow takes 66-90 s (21-25 pseudo steps) at 0-30 mL, a start from uniform flow
-about 140 s (54 steps); the inflated wings' separated flows take longer (120 mL: 85-173 s,
-and 6 deg diverged from the 4 deg flow after 646 s). A roll point (full model, 200 000
-cells) takes about 6 min.
+about 140 s (54 steps); the inflated wings' separated flows take longer (120 mL: 85-173 s
+from a neighbour's flow; 6, 8 and 10 deg diverged from it and took 414-1348 s with the
+restarts from uniform flow). A roll point (full model, 200 000 cells) takes about 6 min.
 ``fsi study paper`` runs the same study as part of the paper's. Run:
 ``mpiexec -n 2 python demos/soft_wing_glider.py --out results/soft_wing_glider``
 """
