@@ -23,8 +23,10 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
   with several speeds also ``efficiency_speeds.png``, one panel per speed;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
-  the right wing and -V on the left (full model, both halves meshed) at the first speed; its
-  points are kept in ``U<speed>/roll/`` and reused like the polars' points.
+  the right wing and -V on the left (full model, both halves meshed) at the first speed, with
+  each wing's and the hull's C_L and C_D, the pressure and viscous C_D and the wings'
+  reversed-flow fractions; its points are kept in ``U<speed>/roll/`` and reused like the
+  polars' points.
 
 Default: 0.26 m/s, 0 / 15 / 30 / 60 / 90 / 120 mL, alpha -8..8 deg (54 points). With SST
 (version 0.5.0, coarse, about 100 000 cells, 2 cores, idle machine) an angle started from its
@@ -140,7 +142,9 @@ def main(argv=None) -> int:
     write_csv(out / "max_efficiency.csv", tcols, [[r[k] for k in tcols] for r in top], comm)
     if roll_rows:
         rcols = ["delta_inflation_mL", *ROLL_KEYS]
-        write_csv(out / "roll.csv", rcols, [[r[k] for k in rcols] for r in roll_rows], comm)
+        # a row cached before a key was recorded has NaN there
+        write_csv(out / "roll.csv", rcols,
+                  [[r.get(k, float("nan")) for k in rcols] for r in roll_rows], comm)
     # straight lines through each polar's converged points: lift slope, zero-lift angle,
     # pitching-moment slope and the aerodynamic centre (fsi.glider.polar.fit_summary)
     fits = []

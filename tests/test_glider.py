@@ -486,6 +486,9 @@ def test_roll_points_are_cached_like_polar_points(tmp_path):
     assert sym["converged"] and sym["CL"] > 0
     lever = 2 * row["CM_roll"] / sym["CL"]  # y_c / (b / 2)
     assert 0.2 < lever < 0.5, (row, sym)
+    # the row has each wing's lift: the +15 mL wing is cambered up and lifts, the -15 mL
+    # wing is cambered down (measured +0.009 / -0.018 on this tiny full mesh)
+    assert row["CL_wing_right"] > 0 > row["CL_wing_left"], row
     point = cache / "roll_015.0mL.json"
     stamp = point.stat().st_mtime_ns
     for compute in (True, False):

@@ -187,8 +187,9 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
     row = flow.solve_with_restarts()
     flow.destroy()
     row = {"delta_inflation_mL": volume_mL, **{k: row[k] for k in ROLL_KEYS}}
-    log.info("roll +-%g mL: CM_roll %+.5f, CL %+.4f, CD %.4f (%s, %d steps, %.0f s)",
-             volume_mL, row["CM_roll"], row["CL"], row["CD"],
+    log.info("roll +-%g mL: CM_roll %+.5f, CL %+.4f (right wing %+.4f, left %+.4f), CD %.4f "
+             "(%s, %d steps, %.0f s)", volume_mL, row["CM_roll"], row["CL"],
+             row["CL_wing_right"], row["CL_wing_left"], row["CD"],
              "converged" if row["converged"] else "NOT converged", row["iterations"],
              row["wall_time_s"])
     if path is not None:
@@ -196,8 +197,12 @@ def roll_point(run: SoftGliderRun, speed_m_s: float, volume_mL: float, sections:
     return row
 
 
-ROLL_KEYS = ("CM_roll", "CL", "CD", "converged", "iterations", "wall_time_s", "num_dofs",
-             "num_cells")
+# a roll row: the totals, then where they come from (each wing's and the hull's lift and drag,
+# pressure and viscous drag, the wings' separated fractions), then the solve
+ROLL_KEYS = ("CM_roll", "CL", "CD", "CL_wing_right", "CL_wing_left", "CL_hull",
+             "CD_wing_right", "CD_wing_left", "CD_hull", "CD_pressure", "CD_viscous",
+             "wing_reversed_upper", "wing_reversed_lower", "converged", "iterations",
+             "wall_time_s", "num_dofs", "num_cells")
 
 
 def _peak(points: list[dict], all_angles: list[float]) -> dict:
