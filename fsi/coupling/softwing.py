@@ -262,20 +262,13 @@ class SoftWingFSI:
         self.flow_interface.try_steady_again()
         one_shape = self._shape()
         wall = self.driver.to_fluid.consistent(self.driver.x.reshape(-1, 2))
-        cold = self.flow.at_freestream
-        try:
-            self.flow_interface.solve(wall)
-        except ConvergenceError as exc:
-            if cold:  # it started from uniform flow: nothing to restart from
-                raise
-            # from the previous shape's flow the jump can be too large (0.25 m/s, 0 deg,
-            # 30 -> 60 mL diverged): again from uniform flow on the new shape, the cold start
-            # of an angle's first point
-            log.warning("alpha %g, %g mL: the one-way flow from the previous shape's flow "
-                        "failed (%s); again from uniform flow", alpha_deg, volume_mL, exc)
-            self.flow.restart_from_freestream()
-            self.flow_interface.try_steady_again()
-            self.flow_interface.solve(wall)
+        # from the previous shape's flow the jump can be too large (0.25 m/s, 0 deg, 30 -> 60
+        # mL diverged): again from uniform flow on the new shape, an angle's first start
+        _, restarted = self.flow.solve_or_start_cold(
+            lambda: self.flow_interface.solve(wall),
+            f"alpha {alpha_deg:g}, {volume_mL:g} mL, the one-way flow",
+            after_restart=self.flow_interface.try_steady_again)
+        if restarted:
             one_shape["flow_restarted"] = True
         one = {**one_shape, **self._coefficients()}
         # two-way

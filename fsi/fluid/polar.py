@@ -11,6 +11,7 @@ time means.
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import dolfinx
@@ -533,43 +534,53 @@ class SectionFlow:
             write_vtx(Path(out) / "turbulence.bp", [rans.k, rans.W, rans.eddy_viscosity()],
                       t=self.alpha)
 
-    def _converge_or_restore(self, cl_saved: float) -> tuple[bool, int]:
-        """:meth:`converge`: (converged, pseudo steps), or (False, -1) on divergence.
+    def solve_or_start_cold[T](self, solve: Callable[[], T], what: str,
+                               after_restart: Callable[[], None] | None = None) -> tuple[T, bool]:
+        """``solve()``; if it diverges from a warm start, again from uniform flow.
 
-        After a divergence the state of the last ``flow.save_state()`` and its farfield lift
-        ``cl_saved`` are back.
+        A start from a previous flow (another angle's, another shape's) can diverge where the
+        cold start converges: with SST the cold start holds the turbulence frozen until the
+        flow has settled, which a warm start cannot. The P1 NACA 0009 section with SST and
+        wall functions diverged from its 0 deg flow at 6 deg and converges from uniform flow
+        (the test); the 2D soft wing at 0.25 m/s, 0 deg diverged from the 30 mL flow at
+        60 mL. ``after_restart`` runs after :meth:`restart_from_freestream`, before the
+        second solve. Returns (its result, whether it restarted); a divergence from uniform
+        flow, of the first solve or of the restart, raises ConvergenceError.
         """
+        warm = not self.at_freestream
         try:
-            report = self.converge()
-            return report.converged, report.iterations
+            return solve(), False
         except ConvergenceError as exc:
-            log.warning("alpha = %g deg: %s", self.alpha, exc)
-            self.flow.restore_state()
-            self.cl = cl_saved
-            self.flow.update_boundary_values()
-            return False, -1
+            if not warm:
+                raise
+            log.warning("%s: the start from the previous flow diverged (%s); again from "
+                        "uniform flow", what, exc)
+        self.restart_from_freestream()
+        if after_restart is not None:
+            after_restart()
+        return solve(), True
 
     def solve(self, alpha_deg: float) -> dict:
         """Converge the flow at ``alpha_deg`` from the current state.
 
         If the start from the previous angle's flow diverges, the angle is solved again from
-        uniform flow (:meth:`restart_from_freestream`: with SST the cold start holds the
-        turbulence frozen until the flow has settled, which the warm start cannot): the P1
-        NACA 0009 section with SST and wall functions diverged from its 0 deg flow at 6 deg
-        and converges from uniform flow (the test). Its row then has ``restarted`` True. If
+        uniform flow (:meth:`solve_or_start_cold`); its row then has ``restarted`` True. If
         that diverges too, the previous angle's flow is kept for the next angle.
         """
         self.set_alpha(alpha_deg)
         t0 = time.perf_counter()
         self.flow.save_state()
         cl_saved, warm = self.cl, not self.at_freestream
-        converged, its = self._converge_or_restore(cl_saved)
-        restarted = its < 0 and warm
-        if restarted:
-            log.warning("alpha = %g deg: the start from the previous angle's flow diverged; "
-                        "again from uniform flow", alpha_deg)
-            self.restart_from_freestream()
-            converged, its = self._converge_or_restore(cl_saved)
+        try:
+            report, restarted = self.solve_or_start_cold(self.converge,
+                                                         f"alpha = {alpha_deg:g} deg")
+            converged, its = report.converged, report.iterations
+        except ConvergenceError as exc:  # from uniform flow: back to the previous angle's
+            log.warning("alpha = %g deg: %s", alpha_deg, exc)
+            self.flow.restore_state()
+            self.cl = cl_saved
+            self.flow.update_boundary_values()
+            converged, its, restarted = False, -1, warm
         self.last_march = None
         stds = {"CL_std": 0.0, "CD_std": 0.0, "CM_std": 0.0}
         mode = "steady"

@@ -209,9 +209,15 @@ class RANSSolver:
     def restart(self) -> None:
         """Back to the start: freestream k and omega, the frozen iterations, the initial floor.
 
-        For a restart of the flow from uniform flow.
+        For a restart of the flow from uniform flow (the flow's velocity already set). The
+        wall function's ln(omega) wall values are set again from that flow, as at the start:
+        otherwise they stay those of the solve before, and a restart after a diverged solve
+        is not the cold start (the P1 section at 6 deg, restarted after its warm start from
+        0 deg had diverged, failed again at pseudo step 121 where a fresh start converges).
         """
         self._set_initial_fields()
+        if self._W_wf is not None:
+            self.update_wall_function(self.flow)
         self._begin(self._floor0, 0)
 
     def start_from(self, k: np.ndarray, W: np.ndarray) -> None:
