@@ -669,9 +669,9 @@ class RANSSolver:
         """A copy of k, ln(omega), the lagged velocity, the floor and the time levels.
 
         Also the wall function's ln(omega) wall values: they are set again only when k and
-        omega are next updated, so a restart from uniform flow after a diverged solve kept
-        that solve's (the P1 section at 6 deg then diverged again where a fresh start
-        converged).
+        omega are next updated, so a restored state carries its own (without them the first
+        steps after a restore see the wall values of the solve in between; :meth:`restart`
+        sets them from the uniform flow).
         """
         levels = None if self._levels is None else [f.x.array.copy() for f in self._levels]
         wall = None if self._W_wf is None else self._W_wf.x.array.copy()
