@@ -471,10 +471,12 @@ def test_roll_points_are_cached_like_polar_points(tmp_path):
     compute=False, it is read back; an uncached one with compute=False is None, and its
     sections are not computed.
 
-    Its moment is the lift that 15 mL on both wings adds at alpha 0 (the symmetric glider's
-    C_L), each wing's share acting on a lever inside the half-span: C_M,roll = C_L,sym y_c / b
-    with y_c between 0.2 and 0.5 of the semi-span (measured: 0.164 b / (b/2) = 0.33 here,
-    0.31-0.33 on the coarse SST glider at +-30..120 mL)."""
+    Its moment is the two wings' opposite lifts on a lever between root and tip: 2 C_M,roll /
+    (C_L,right - C_L,left) = y_c / (b/2), asserted in (0.35, 0.75) (measured 0.52 here,
+    0.53-0.54 on the coarse SST glider at +-30..120 mL). Against the symmetric glider's lift
+    at the same inflation, 2 C_M,roll / C_L,sym is asserted in (0.2, 0.5) (0.33 here, 0.31-0.33
+    on coarse): under the antisymmetric load each wing lifts about 2/3 of what it lifts on
+    the symmetric glider (coarse)."""
     from fsi.glider.softwing import SoftGliderRun, roll_point, soft_polar
 
     run = SoftGliderRun(preset="tiny", model="laminar")
@@ -484,11 +486,14 @@ def test_roll_points_are_cached_like_polar_points(tmp_path):
     assert row["converged"] and row["CM_roll"] > 0
     (sym,) = soft_polar(run, 0.26, 15.0, [0.0], tmp_path / "sym", sections, MPI.COMM_SELF)
     assert sym["converged"] and sym["CL"] > 0
-    lever = 2 * row["CM_roll"] / sym["CL"]  # y_c / (b / 2)
+    lever = 2 * row["CM_roll"] / sym["CL"]  # against the symmetric glider's lift
     assert 0.2 < lever < 0.5, (row, sym)
-    # the row has each wing's lift: the +15 mL wing is cambered up and lifts, the -15 mL
-    # wing is cambered down (measured +0.009 / -0.018 on this tiny full mesh)
+    # each wing's own lift: the +15 mL wing is cambered up and lifts, the -15 mL wing is
+    # cambered down (+0.009 / -0.018 on this tiny full mesh), and the moment is their
+    # difference at a lever between root and tip: y_c = C_M,roll b / (C_L,R - C_L,L)
     assert row["CL_wing_right"] > 0 > row["CL_wing_left"], row
+    wing_lever = 2 * row["CM_roll"] / (row["CL_wing_right"] - row["CL_wing_left"])
+    assert 0.35 < wing_lever < 0.75, row
     point = cache / "roll_015.0mL.json"
     stamp = point.stat().st_mtime_ns
     for compute in (True, False):
