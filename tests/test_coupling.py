@@ -416,6 +416,26 @@ def test_soft_wing_two_way_coupling(tmp_path):
     assert len(list((tmp_path / "profiles").glob("*_surface.csv"))) == 2
 
 
+def test_a_coupling_that_does_not_converge_is_recorded_with_its_reason(tmp_path):
+    """``fsi couple`` with one coupling iteration allowed: the point is kept, not converged,
+    with the coupling's message as its error, and the command exits 3."""
+    import json
+    from dataclasses import replace
+
+    from fsi.cli import main
+    from fsi.config import write_case
+
+    parts = _laminar_wing_case()
+    parts["couple"] = replace(parts["couple"], inflation_mL=[30.0])
+    parts["coupling"] = replace(parts["coupling"], max_iterations=1)
+    write_case(tmp_path / "wing.toml", parts)
+    assert main(["couple", str(tmp_path / "wing.toml"), "--out", str(tmp_path), "-q"]) == 3
+    (record,) = json.loads((tmp_path / "couple.json").read_text())["records"]
+    assert not record["converged"] and record["coupling_iterations"] == 1
+    assert "not converged in 1 iterations" in record["error"]
+    assert record["one_way"]["te_dy_m"] < -1e-3  # the one-way point is kept
+
+
 def test_a_point_whose_flow_does_not_settle_is_coupled_on_its_time_mean(tmp_path):
     """``fsi couple --max-flow-it 5 --unsteady-time 5 --unsteady-dt 0.25``: the steady solves
     stop unconverged, so every flow solve of the point is a march on the current shape and

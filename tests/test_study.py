@@ -221,3 +221,32 @@ def test_report_names_failed_cases_with_their_reason_and_the_cases_not_run(tmp_p
     assert "| glider/U0.50 | not run |" in text
     assert "1 failed, 1 not run" in text and "residual is not finite" in html.read_text()
     assert "| roll/U0.26_120.0mL | partial |" in text and "| not converged |" in text
+
+
+def test_report_shows_no_two_way_state_for_a_coupling_that_did_not_converge(tmp_path):
+    """A wing point whose coupling stopped (its solvers back at the window's start) has only
+    its one-way numbers in the report, with the reason the coupling gave; a record written
+    before the reason was kept says "no", not "no None"."""
+    from fsi.study.paper import PaperStudy
+    from fsi.study.pipeline import Outcome
+    from fsi.study.report import write_report
+
+    one = {"te_dy_m": -0.0149, "CL": 0.6496, "CD": 0.08541, "CL_CD": 7.61}
+    good = {"alpha_deg": 8.0, "inflation_mL": 30.0, "converged": True,
+            "coupling_iterations": 3, "one_way": {**one, "CL": 0.7660},
+            "two_way": {**one, "CL": 0.7596}, "residuals": [0.1, 0.05, 1e-4]}
+    stopped = {"alpha_deg": 8.0, "inflation_mL": 60.0, "converged": False,
+               "coupling_iterations": 1, "one_way": one, "two_way": one, "residuals": [0.05],
+               "error": "coupling window 3 stopped in iteration 2: flow: steady solve not "
+                        "converged after 600 iterations"}
+    old = {**stopped, "inflation_mL": 90.0, "error": None}
+    wing = Outcome("wing/U0.40_a+08.0", "wing", "partial",
+                   summary={"records": [good, stopped, old], "command": "fsi couple"})
+    md, _ = write_report(tmp_path, [wing], PaperStudy(preset="tiny"), "fsi study paper", 1.0)
+    text = md.read_text()
+    assert "| 8 | 30 | 0.7660 | 0.7596 |" in text
+    assert "| 8 | 60 | 0.6496 | - | 0.08541 | - | -14.90 | - | 1 | no coupling window 3 " \
+           "stopped in iteration 2" in text
+    assert "| 8 | 90 | 0.6496 | - | 0.08541 | - | -14.90 | - | 1 | no |" in text
+    assert "None" not in text
+    assert "median 3, max 3 over 1 points" in text  # the converged point only

@@ -278,8 +278,11 @@ class SoftWingFSI:
             result = self.driver.solve_static(flow_is_current=True)
             converged, history = True, result.history
         except CouplingError as exc:
+            # the record says why: a flow that stopped inside the window (both solvers back
+            # at its start, so two_way is the one-way state) or too many iterations
             log.warning("alpha %g, %g mL: %s", alpha_deg, volume_mL, exc)
             converged, history = False, exc.history
+            record["error"] = str(exc)
         two = {**self._shape(), **self._coefficients()}
         record.update(two_way=two, converged=converged, coupling_iterations=len(history),
                       coupling_history=history, accelerator=self.coupling.accelerator,

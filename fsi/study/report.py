@@ -231,20 +231,23 @@ def _wing_section(blocks, outcomes, paper, figs: Path) -> None:
             continue
         rows = []
         for r in sorted(at, key=lambda r: (r["alpha_deg"], r["inflation_mL"])):
-            one, two = r.get("one_way", {}), r.get("two_way", {})
+            one = r.get("one_way", {})
+            # a coupling that did not converge has no two-way state to show (its solvers
+            # went back to the window's start, or stopped at an unconverged iterate)
+            two = r.get("two_way", {}) if r.get("converged") else {}
             rows.append([f"{r['alpha_deg']:g}", f"{r['inflation_mL']:g}",
                          _f(one.get("CL")), _f(two.get("CL")), _f(one.get("CD"), ".5f"),
                          _f(two.get("CD"), ".5f"), _f(_scale(one.get("te_dy_m")), ".2f"),
                          _f(_scale(two.get("te_dy_m")), ".2f"),
                          r.get("coupling_iterations") or "-",
-                         "yes" if r.get("converged") else f"no {r.get('error', '')}".strip()])
+                         "yes" if r.get("converged") else f"no {r.get('error') or ''}".strip()])
         blocks.append(("h", 3, f"U = {speed:.2f} m/s"))
         blocks.append(("table", ["alpha [deg]", "inflation [mL]", "CL one-way", "CL two-way",
                                  "CD one-way", "CD two-way", "TE dy one-way [mm]",
                                  "TE dy two-way [mm]", "coupling iterations", "converged"], rows))
         fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
         for k, v in enumerate(sorted({r["inflation_mL"] for r in at})):
-            pts = sorted((r for r in at if r["inflation_mL"] == v and "two_way" in r),
+            pts = sorted((r for r in at if r["inflation_mL"] == v and r.get("converged")),
                          key=lambda r: r["alpha_deg"])
             a = [r["alpha_deg"] for r in pts]
             for ax, key in zip(axes, ("CL", "CD", "CL_CD"), strict=True):
@@ -278,10 +281,11 @@ def _wing_section(blocks, outcomes, paper, figs: Path) -> None:
     ax.legend(fontsize=7)
     ax.set_title("two-way coupling residuals, every wing point", fontsize=9)
     _save(fig, figs / "coupling_residuals.png")
-    its = [r["coupling_iterations"] for _, r in records if r.get("coupling_iterations")]
+    its = [r["coupling_iterations"] for _, r in records if r.get("converged")]
     if its:
-        blocks.append(("p", f"Coupling iterations per point: median {np.median(its):g}, "
-                       f"max {max(its)} over {len(its)} points (accelerator IQN-ILS)."))
+        blocks.append(("p", f"Coupling iterations per converged point: median "
+                       f"{np.median(its):g}, max {max(its)} over {len(its)} points "
+                       "(accelerator IQN-ILS)."))
     blocks.append(("img", "figures/coupling_residuals.png", "Coupling residual histories"))
     blocks.append(("code", done[0].summary.get("command", "")))
 
