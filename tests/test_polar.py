@@ -460,16 +460,39 @@ def test_tmr_naca0012_sst(tmp_path):
         assert abs(rows[alpha]["CD"] / ref["CD"][key] - 1) < 0.10, rows[alpha]
 
 
+def test_tmr_naca0012_drag_with_the_wall_function(tmp_path):
+    """TMR's NACA 0012 (SST, Re 6e6, 0 deg) on P1 with the first cell at y+ 50 (170 cells per
+    side, 40 122 DOFs; 25-40 s on one core): with the wall function C_D is within 5 % of
+    CFL3D's 0.00809 (measured 0.00789, -2.5 %). Its friction is the wall flux without the
+    weak wall's adjoint-consistency term; version 0.5.0 counted that term's share at the wall
+    nodes (-0.00174) and reported 0.00614 (-24 %)."""
+    import dataclasses
+
+    from mpi4py import MPI
+
+    from fsi.data import benchmarks
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import run_polar, tmr_naca0012
+
+    ref = benchmarks()["nasa_tmr"]["naca0012_sst"]
+    case, _ = tmr_naca0012([0.0])
+    run = dataclasses.replace(case, wall_law="spalding", velocity_degree=1)
+    (row,) = run_polar(run, tmp_path, AirfoilMesh(surface_cells=170, y_plus=50.0),
+                       MPI.COMM_SELF)
+    assert row["converged"]
+    assert abs(row["CD"] / ref["CD"]["0"] - 1) < 0.05, row
+
+
 @pytest.mark.slow
 def test_tmr_naca0012_with_the_wall_function(tmp_path):
     """TMR's NACA 0012 (SST, Re 6e6) on P1 with the first cell at y+ 50 (170 cells per side,
-    40 122 DOFs; about 6 minutes on one core of a shared machine). With Spalding walls whose
+    40 122 DOFs; about 3-6 minutes on one core of a shared machine). With Spalding walls whose
     inflow term acts on the normal velocity alone (the default) the lift stays within 5 % of
     CFL3D up to 15 deg (measured +1.3 % at 10, +3.1 % at 15 deg from the 10 deg flow) and the
-    drag is low by a fifth (-24 % at 0 deg), still above strong no-slip on the same mesh
-    (-32 %). With the full inflow term (Bazilevs & Hughes) its tangential part, a drag on the
-    flow where the faceted wall lets it in, made C_L(15 deg) 18 % low and C_D +93 %: the
-    wall is checked at 15 deg for that."""
+    drag is within 5 % at 0 deg (-2.5 %) and 10 % at 10 deg (-6.2 %; -14 % at 15 deg), above
+    strong no-slip on the same mesh at 0 deg (-32 %). With the full inflow term (Bazilevs &
+    Hughes) its tangential part, a drag on the flow where the faceted wall lets it in, made
+    C_L(15 deg) 18 % low and C_D +93 %: the wall is checked at 15 deg for that."""
     import dataclasses
 
     from mpi4py import MPI
@@ -492,7 +515,8 @@ def test_tmr_naca0012_with_the_wall_function(tmp_path):
     assert abs(wf[10.0]["CL"] / ref["CL"]["10"] - 1) < 0.05, wf[10.0]
     assert abs(wf[15.0]["CL"] / ref["CL"]["15"] - 1) < 0.05, wf[15.0]
     assert strong[0.0]["CD"] < wf[0.0]["CD"] < ref["CD"]["0"], (strong[0.0], wf[0.0])
-    assert abs(wf[0.0]["CD"] / ref["CD"]["0"] - 1) < 0.30, wf[0.0]
+    assert abs(wf[0.0]["CD"] / ref["CD"]["0"] - 1) < 0.05, wf[0.0]
+    assert abs(wf[10.0]["CD"] / ref["CD"]["10"] - 1) < 0.10, wf[10.0]
     assert abs(wf[0.0]["CD_leak"]) < 1e-3 * wf[0.0]["CD"]
 
 

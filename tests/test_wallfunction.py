@@ -178,3 +178,58 @@ def test_weak_walls_are_consistent(law):
     assert _poiseuille(4, 2, law) < 1e-8
     e = [_poiseuille(n, 1, law) for n in (4, 8)]
     assert math.log2(e[0] / e[1]) > 1.8, e
+
+
+
+@pytest.mark.parametrize("law", ["nitsche", "spalding"])
+def test_a_weak_walls_force_is_the_momentum_its_flux_gives_the_fluid(law):
+    """Momentum conservation at a weak wall (Bazilevs & Hughes 2007): the force on the wall is
+    the wall terms tested with a constant, the Nitsche flux
+
+        F = int_wall (-(2 nu eps(u) - p I) n + inflow + tau_t (u - w)_t + tau_n ((u - w).n) n) ds,
+
+    without the adjoint-consistency term -int 2 nu eps(v) n . (u - w), which vanishes for a
+    constant test function and only moves momentum between the wall nodes and the first
+    interior nodes. NACA 0012 at Re 200, P1, 60 cells per side (a closed wall away from the
+    farfield's Dirichlet nodes): the P1 velocity slips along the weak wall, and that term's
+    wall-node share is -2.8 % of the drag with either law (at Re 200 Spalding's law is in its
+    sublayer, where its penalty is the Nitsche one); version 0.5.0 counted it. On TMR's NACA
+    0012 at y+ 50 it was -28 % of the friction (test_polar.py)."""
+    from fsi.fluid.airfoil import FARFIELD, WALL, AirfoilMesh, airfoil_mesh, naca4
+    from fsi.fluid.ns import WALL_PENALTY_CB, Farfield, _wall_inflow_stress
+
+    data, _ = airfoil_mesh(naca4("naca0012", 100), 200, AirfoilMesh(
+        farfield_chords=20, surface_cells=60, h_far=2.0), comm=MPI.COMM_SELF)
+
+    def freestream(x):
+        return np.vstack([np.ones(x.shape[1]), np.zeros(x.shape[1])])
+
+    flow = IncompressibleFlow(data.mesh, data.facet_tags, 1.0 / 200,
+                              [Wall(WALL, law), Farfield(FARFIELD, freestream)],
+                              FlowSettings(degree=1, cfl_initial=5, cfl_growth=1.3, cfl_max=1e4))
+    flow.w.x.array[flow._V_to_W[0::2]] = 1.0
+    assert flow.solve_steady().converged
+    u, p = ufl.split(flow.w)
+    n = ufl.FacetNormal(flow.mesh)
+    ds = ufl.Measure("ds", domain=flow.mesh, subdomain_data=flow.facet_tags)(WALL)
+    du = u - flow.mesh_velocity
+    du_n = ufl.dot(du, n)
+    K = ufl.JacobianInverse(flow.mesh)
+    tau_n = WALL_PENALTY_CB * flow.nu * ufl.sqrt(ufl.dot(K * n, K * n))
+    tau_t = tau_n if law == "nitsche" else flow._wall_tau
+    traction = (-(2 * flow.nu * ufl.sym(ufl.grad(u)) - p * ufl.Identity(2)) * n
+                + _wall_inflow_stress("full", du, du, n) + tau_t * (du - du_n * n)
+                + tau_n * du_n * n)
+    flux = fem.assemble_scalar(fem.form(traction[0] * ds))
+    force = flow.forces(WALL)["Fx"]
+    assert force > 0
+    assert abs(force - flux) < 1e-6 * abs(flux), (force, flux)
+    # the adjoint-consistency term at the wall nodes: what the force must not contain
+    v, _ = ufl.TestFunctions(flow.W)
+    adjoint = fem_petsc.assemble_vector(fem.form(
+        -ufl.dot(2 * flow.nu * ufl.sym(ufl.grad(v)) * n, du) * ds))
+    wall_dofs = flow._force_data(WALL)[0][0][1]
+    share = adjoint.array[wall_dofs].sum() / force
+    assert abs(share) > 0.01
+    adjoint.destroy()
+    flow.destroy()

@@ -628,10 +628,13 @@ class IncompressibleFlow:
                 F -= 0.5 * s.backflow_beta * 0.5 * (cn - abs(cn)) * ufl.inner(u, v) * ds(tag)
         for t in self._traction:
             F -= ufl.inner(t.value, v) * ds(t.tag)
-        # forces are reactions of the equations without the weak wall terms
-        self.F_reaction = fem.form(F) if self._weak_walls else None
+        # forces are reactions of the equations without the weak walls' flux terms (their
+        # adjoint-consistency term stays: it is no force on the wall, see forces())
+        F_reaction = F
         for wall in self._weak_walls:
             F += self._weak_wall_terms(wall, u, p, v, q, c, nu_e, n, ds(wall.tag))
+            F_reaction += self._weak_wall_adjoint(wall, u, v, q, nu_e, n, ds(wall.tag))
+        self.F_reaction = fem.form(F_reaction) if self._weak_walls else None
         self._F_ufl = F
         self.F = fem.form(F)
         self.F_reaction = self.F_reaction or self.F
@@ -694,11 +697,27 @@ class IncompressibleFlow:
             self._wall_jacobian.append(self._wall_dtau * ufl.dot(du_t, du_trial)
                                        * ufl.dot(du_t, v) * ds)
         du_n = ufl.dot(du, n)
-        nu_c = self.nu if wall.law == "spalding" else nu_e  # see the docstring
+        nu_c = self._wall_nu(wall, nu_e)
         return (-ufl.dot(2 * nu_c * eps(ufl.grad(u)) * n - p * n, v)
-                - ufl.dot(2 * nu_c * eps(ufl.grad(v)) * n + q * n, du)
                 + ufl.dot(_wall_inflow_stress(wall.inflow, c, du, n), v)
-                + tau_t * ufl.dot(du - du_n * n, v) + tau_n * du_n * ufl.dot(v, n)) * ds
+                + tau_t * ufl.dot(du - du_n * n, v) + tau_n * du_n * ufl.dot(v, n)) * ds \
+            + self._weak_wall_adjoint(wall, u, v, q, nu_e, n, ds)
+
+    def _wall_nu(self, wall, nu_e):
+        """The viscosity of a weak wall's consistency terms (:meth:`_weak_wall_terms`)."""
+        return self.nu if wall.law == "spalding" else nu_e
+
+    def _weak_wall_adjoint(self, wall, u, v, q, nu_e, n, ds):
+        r"""The weak wall's adjoint-consistency term (the second line of :meth:`_weak_wall_terms`).
+
+        :math:`-\int (2\nu\varepsilon(v)n + qn)\cdot(u - g)` tests the slip with the
+        gradients of the test functions, so it acts on the wall nodes and on the first
+        interior nodes with equal and opposite forces (the gradients of the hat functions of
+        a cell sum to zero): it moves momentum within the fluid and exerts none on the wall
+        (:meth:`forces`).
+        """
+        nu_c = self._wall_nu(wall, nu_e)
+        return -ufl.dot(2 * nu_c * ufl.sym(ufl.grad(v)) * n + q * n, u - self.mesh_velocity) * ds
 
     def _wall_law_data(self):
         """Per wall facet of the Spalding walls: facet, cell, midpoint, outward normal, h_n.
@@ -1151,12 +1170,27 @@ class IncompressibleFlow:
         return im.size_global * self.W.dofmap.index_map_bs
 
     def forces(self, tag: int, moment_point=(0.0, 0.0), rho: float = 1.0) -> dict:
-        """Force and moment the fluid exerts on the boundary ``tag`` (per unit span in 2D).
+        r"""Force and moment the fluid exerts on the boundary ``tag`` (per unit span in 2D).
 
         The total force is the reaction of the discrete momentum equation at the velocity
         dofs of the boundary (consistent, accurate on boundary-layer meshes); its pressure part
         is the surface integral of -p n, the viscous part the difference. The moment is about
         ``moment_point``, positive counter-clockwise (nose-up for a wing in +x flow).
+
+        On a weak wall the reaction is that of the equations without the wall's flux terms,
+        which at a converged state is the wall's Nitsche flux tested with the wall nodes'
+        hat functions :math:`\phi`: the traction terms
+        :math:`\int (-(2\nu\varepsilon(u) - pI)n + \tau(u - g) + \ldots)\cdot\phi`,
+        which need only :math:`\phi = 1` on the wall, and sum to the flux of Bazilevs &
+        Hughes (2007) that conserves momentum with a constant test function. The
+        adjoint-consistency term :math:`-\int 2\nu\varepsilon(\phi)n\cdot(u - g)` is
+        not counted: it pairs a force on the wall nodes with an opposite one on the first
+        interior nodes and vanishes for a constant test function, and with a wall
+        function's slip (u - g of the order of U) its wall-node half is not small:
+        :math:`-\nu|u_t|/h_n = -(u^+/y^+)\,u_*^2` per area. Counting it (before version
+        0.6.0) took 0.0017 (28 %) off the friction of TMR's NACA 0012 at y+ 50 and nearly
+        all of the wall law's shear where the glider's boundary layers are laminar
+        (:math:`u^+ = y^+`).
 
         Returns:
             dict with Fx, Fy, Mz (total), Fx_pressure, Fy_pressure, Mz_pressure [N/m for
