@@ -899,20 +899,21 @@ def test_max_efficiency_gain_only_between_bracketed_maxima():
 def test_sst_coarse_glider_converges_at_8_deg(tmp_path):
     """The coarse rigid glider with SST at 0.50 m/s converges at 6 deg and, from that flow, at
     8 deg, with C_L and C_D near the 2-rank runs' (no grad-div, the default since session
-    42; 6 deg from uniform flow: 0.4634, 0.0391; 8 deg in the bench polar: 0.5991). With the
-    weak walls' inflow term on u.n the leak is a small part of the drag (measured -2.6 % and
-    -3.4 % at 6 and 8 deg; with grad-div 0.2 %), the friction is below the laminar
-    flat-plate line of the wetted area (0.0175) and SST keeps the wings' boundary layers
-    laminar (no facet with nu_t > nu)."""
+    42; version 0.6.0's polar, session 47: 0.4628, 0.0427 at 6 deg, C_L 0.5990 at 8 deg;
+    version 0.5.0's forces counted the walls' adjoint term and gave C_D 0.0391). With the
+    weak walls' inflow term on u.n the leak is a small part of the drag (measured -2.3 % and
+    -3.2 % at 6 and 8 deg), the friction (0.0180 / 0.0164) lies between the laminar and the
+    turbulent flat-plate lines of the wetted area (0.0175, 0.0292) and SST keeps the wings'
+    boundary layers laminar (no facet with nu_t > nu)."""
     rows = run_glider_polar(GliderCase(aoa_deg=[6.0, 8.0]), tmp_path, comm=MPI.COMM_SELF,
                             fields=False)
     assert [r["converged"] for r in rows] == [True, True]
     assert rows[1]["start_alpha_deg"] == 6.0
-    assert rows[0]["CL"] == pytest.approx(0.4634, rel=0.01)
-    assert rows[0]["CD"] == pytest.approx(0.0391, rel=0.02)
-    assert rows[1]["CL"] == pytest.approx(0.5991, rel=0.01)
+    assert rows[0]["CL"] == pytest.approx(0.4628, rel=0.01)
+    assert rows[0]["CD"] == pytest.approx(0.0427, rel=0.02)
+    assert rows[1]["CL"] == pytest.approx(0.5990, rel=0.01)
     assert rows[1]["CL"] > rows[0]["CL"]
     for r in rows:
         assert abs(r["CD_leak"]) < 0.05 * r["CD"], r["CD_leak"]
-        assert 0.01 < r["CD_viscous"] < 0.0175, r["CD_viscous"]
+        assert 0.014 < r["CD_viscous"] < 0.0292, r["CD_viscous"]
         assert r["wing_turbulent_upper"] < 0.05 and r["wing_turbulent_lower"] < 0.05

@@ -137,8 +137,8 @@ class GliderCase:
         grad_div: factor c_C of the flow's grad-div term, >= 0 (default 0,
             :data:`GLIDER_GRAD_DIV`). With 5 (Taylor-Hood's, the default through session 41) the
             coarse glider at 6 deg had C_L 0.4682 and C_D 0.0468 against 0.4634 and 0.0391
-            without; the difference is a pressure drag that falls with the mesh (README,
-            "P1-P1 and grad-div").
+            without (version 0.5.0's wall forces); the difference is a pressure drag that
+            falls with the mesh (README, "P1-P1 and grad-div").
         wall_inflow: what the weak walls' inflow term acts on (:class:`~fsi.fluid.ns.Wall`):
             "normal" (default: (u - w).n) or "full" (u - w, Bazilevs & Hughes). The P1 slip
             crosses the faceted walls, and the full term then puts a drag of the order of
