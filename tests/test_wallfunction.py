@@ -180,7 +180,6 @@ def test_weak_walls_are_consistent(law):
     assert math.log2(e[0] / e[1]) > 1.8, e
 
 
-
 @pytest.mark.parametrize("law", ["nitsche", "spalding"])
 def test_a_weak_walls_force_is_the_momentum_its_flux_gives_the_fluid(law):
     """Momentum conservation at a weak wall (Bazilevs & Hughes 2007): the force on the wall is
@@ -194,7 +193,7 @@ def test_a_weak_walls_force_is_the_momentum_its_flux_gives_the_fluid(law):
     farfield's Dirichlet nodes): the P1 velocity slips along the weak wall, and that term's
     wall-node share is -2.8 % of the drag with either law (at Re 200 Spalding's law is in its
     sublayer, where its penalty is the Nitsche one); version 0.5.0 counted it. On TMR's NACA
-    0012 at y+ 50 it was -28 % of the friction (test_polar.py)."""
+    0012 at y+ 50 it was -27 % of the wall law's shear (test_polar.py)."""
     from fsi.fluid.airfoil import FARFIELD, WALL, AirfoilMesh, airfoil_mesh, naca4
     from fsi.fluid.ns import WALL_PENALTY_CB, Farfield, _wall_inflow_stress
 

@@ -1188,7 +1188,7 @@ class IncompressibleFlow:
         interior nodes and vanishes for a constant test function, and with a wall
         function's slip (u - g of the order of U) its wall-node half is not small:
         :math:`-\nu|u_t|/h_n = -(u^+/y^+)\,u_*^2` per area. Counting it (before version
-        0.6.0) took 0.0017 (28 %) off the friction of TMR's NACA 0012 at y+ 50 and
+        0.6.0) took 0.0017 (27 % of the law's shear) off TMR's NACA 0012 at y+ 50 and
         0.0032-0.0037 (6-15 %) off the coarse rigid glider's C_D (README, "The wall's force
         is its flux").
 
