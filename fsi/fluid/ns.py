@@ -634,10 +634,9 @@ class IncompressibleFlow:
         for wall in self._weak_walls:
             F += self._weak_wall_terms(wall, u, p, v, q, c, nu_e, n, ds(wall.tag))
             F_reaction += self._weak_wall_adjoint(wall, u, v, q, nu_e, n, ds(wall.tag))
-        self.F_reaction = fem.form(F_reaction) if self._weak_walls else None
         self._F_ufl = F
         self.F = fem.form(F)
-        self.F_reaction = self.F_reaction or self.F
+        self.F_reaction = fem.form(F_reaction) if self._weak_walls else self.F
         J = ufl.derivative(F, self.w)
         for term in self._wall_jacobian:
             J += term
