@@ -591,6 +591,50 @@ def test_an_angle_whose_warm_start_diverges_is_solved_from_uniform_flow():
         assert row[key] == pytest.approx(alone[key], rel=1e-4, abs=1e-6), key
 
 
+def test_a_section_that_diverges_from_uniform_flow_is_solved_with_a_lower_cfl_cap():
+    """solve_or_start_cold's restarts: a warm start that diverges is solved again from
+    uniform flow, and if that diverges too, from uniform flow with the CFL cap lowered by
+    RESTART_CFL_FACTOR; the section keeps the lowered cap for its later solves and lowers it
+    only once. If every attempt diverges, the last error is raised and the cap is the
+    section's own. (The solves are stand-ins that diverge a given number of times.)"""
+    from mpi4py import MPI
+
+    from fsi.errors import ConvergenceError
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import LOWER_CAP, RESTART_CFL_FACTOR, UNIFORM, PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
+                     model="laminar", aoa_deg=[4.0])
+    section = SectionFlow(case, AirfoilMesh(farfield_chords=20, surface_cells=60),
+                          MPI.COMM_SELF)
+    cap = section.flow.settings.cfl_max
+    seen = []
+
+    def solve(diverging: int):
+        seen.append((section.at_freestream, section.flow.settings.cfl_max))
+        if len(seen) <= diverging:
+            raise ConvergenceError(f"attempt {len(seen)} diverged")
+        section.at_freestream = False
+        return "converged"
+
+    section.at_freestream = False  # as after a solve: the next one starts warm
+    with pytest.raises(ConvergenceError, match="attempt 3"):
+        section.solve_or_start_cold(lambda: solve(3), "three divergences")
+    assert seen == [(False, cap), (True, cap), (True, RESTART_CFL_FACTOR * cap)]
+    assert section.flow.settings.cfl_max == cap and not section.cap_lowered
+    for diverging, restart in ((0, None), (1, UNIFORM), (2, LOWER_CAP)):
+        seen.clear()
+        section.at_freestream = False
+        result = section.solve_or_start_cold(lambda d=diverging: solve(d), "warm")
+        assert result == ("converged", diverging > 0) and section.last_restart == restart
+    assert section.flow.settings.cfl_max == RESTART_CFL_FACTOR * cap  # kept
+    seen.clear()
+    section.restart_from_freestream()  # lowered once: a cold start has no restart left
+    with pytest.raises(ConvergenceError, match="attempt 1"):
+        section.solve_or_start_cold(lambda: solve(1), "cold")
+    assert seen == [(True, RESTART_CFL_FACTOR * cap)]
+
+
 def test_surface_distribution_integrates_to_the_forces():
     """C_p and C_f along NACA 0012 at Re 1000: the facet sums of -p m and tau_w give the
     pressure force exactly (midpoint rule, linear p) and the viscous force within 7 % of the

@@ -269,7 +269,7 @@ class SoftWingFSI:
             f"alpha {alpha_deg:g}, {volume_mL:g} mL, the one-way flow",
             after_restart=self.flow_interface.try_steady_again)
         if restarted:
-            one_shape["flow_restarted"] = True
+            one_shape["flow_restarted"] = self.flow.last_restart
         one = {**one_shape, **self._coefficients()}
         # two-way
         record = {"alpha_deg": float(alpha_deg), "inflation_mL": float(volume_mL),

@@ -12,7 +12,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import dolfinx
 import numpy as np
@@ -58,6 +58,12 @@ UNSTEADY_REGROW_STEPS = 10
 requested one): the 8 deg soft wing at 30 mL needed 0.005 c/U for two steps of a start."""
 MAX_VORTEX_CL = 3.0
 """Lift coefficients beyond this (transients) do not update the farfield vortex."""
+RESTART_CFL_FACTOR = 0.25
+"""A section flow that diverged from uniform flow is solved once more from uniform flow with
+the CFL cap lowered by this factor, which it keeps for its later solves
+(:meth:`SectionFlow.solve_or_start_cold`)."""
+UNIFORM, LOWER_CAP = "uniform flow", "uniform flow with the CFL cap lowered"
+"""The restarts of a diverged section flow, as :attr:`SectionFlow.last_restart` names them."""
 VORTEX_STEPS = 10
 """An unsteady march sets the farfield vortex to the mean lift of this many steps."""
 COLUMNS = ["alpha_deg", "CL", "CD", "CM", "converged", "iterations", "wall_time_s", "mode",
@@ -255,6 +261,8 @@ class SectionFlow:
         self.cl = 0.0
         self._calls = 0
         self.last_march = None  # what solve()'s unsteady march returned, if it ran
+        self.last_restart = None  # the restart of solve_or_start_cold that converged
+        self.cap_lowered = False  # by solve_or_start_cold, for good
         self.quarter = (self.profile.upper[0] + 0.25 * (
             0.5 * (self.profile.upper[-1] + self.profile.lower[-1]) - self.profile.upper[0]))
         U, nu = case.speed, case.nu_m2_s
@@ -536,29 +544,60 @@ class SectionFlow:
 
     def solve_or_start_cold[T](self, solve: Callable[[], T], what: str,
                                after_restart: Callable[[], None] | None = None) -> tuple[T, bool]:
-        """``solve()``; if it diverges from a warm start, again from uniform flow.
+        """``solve()``; where it fails, again from uniform flow, then with a lower CFL cap.
 
-        A start from a previous flow (another angle's, another shape's) can diverge where the
-        cold start converges: with SST the cold start holds the turbulence frozen until the
-        flow has settled, which a warm start cannot. The P1 NACA 0009 section with SST and
-        wall functions diverged from its 0 deg flow at 6 deg and converges from uniform flow
-        (the test); the 2D soft wing at 0.25 m/s, 0 deg diverged from the 30 mL flow at
-        60 mL. ``after_restart`` runs after :meth:`restart_from_freestream`, before the
-        second solve. Returns (its result, whether it restarted); a divergence from uniform
-        flow, of the first solve or of the restart, raises ConvergenceError.
+        A failure is a ConvergenceError: a divergence, or for the soft wing's flow interface
+        also a solve that did not converge. The restarts, each only if the one before failed:
+
+        1. from uniform flow, if ``solve()`` started from a previous flow (another angle's,
+           another shape's): with SST the cold start holds the turbulence frozen until the
+           flow has settled, which a warm start cannot. The P1 NACA 0009 section with SST and
+           wall functions diverged from its 0 deg flow at 6 deg and converges from uniform
+           flow (the test); the 2D soft wing at 0.25 m/s, 0 deg diverged from the 30 mL flow
+           at 60 mL.
+        2. from uniform flow with the CFL cap lowered by :data:`RESTART_CFL_FACTOR`, unless
+           it is lowered already; the section keeps that cap for its later solves (the next
+           inflations and the coupled flows of a soft wing, the next angles of a polar). The
+           soft wing at 0.25 m/s, 8 deg, 0 mL (coarse mesh) came within a relative residual
+           of 1e-8 at the cap 200 and then diverged (|R| 1e-7 at step 150, not finite at
+           275); at the cap 50 it converges (C_L 0.6792, C_D 0.03055), and so do its
+           inflations. At 0.40 m/s, 10 deg, 0 mL the cap 200 stalled (|R| 2e-7 after 300
+           steps and 300 more at the cap 60); the cap 50 converges (C_L 0.8490). At 2 deg the
+           cap 50 takes 222 pseudo steps against 219 to the same C_L and C_D to 1e-4.
+
+        ``after_restart`` runs after :meth:`restart_from_freestream`, before each restart's
+        solve; :attr:`last_restart` names the restart that gave the result (None: none).
+        Returns (its result, whether it restarted); if the last attempt fails too, its
+        ConvergenceError is raised and the section's own cap is kept.
         """
-        warm = not self.at_freestream
+        attempts = [UNIFORM] if not self.at_freestream else []
+        if not self.cap_lowered:
+            attempts.append(LOWER_CAP)
+        self.last_restart = None
         try:
             return solve(), False
         except ConvergenceError as exc:
-            if not warm:
-                raise
-            log.warning("%s: the start from the previous flow diverged (%s); again from "
-                        "uniform flow", what, exc)
-        self.restart_from_freestream()
-        if after_restart is not None:
-            after_restart()
-        return solve(), True
+            error = exc
+        plain = self.flow.settings
+        for attempt in attempts:
+            log.warning("%s failed (%s): again from %s", what, error, attempt)
+            self.restart_from_freestream()
+            if after_restart is not None:
+                after_restart()
+            if attempt == LOWER_CAP:
+                cap = RESTART_CFL_FACTOR * plain.cfl_max
+                self.flow.settings = replace(plain, cfl_max=cap,
+                                             cfl_initial=min(plain.cfl_initial, cap))
+            self.last_restart = attempt
+            try:
+                result = solve()
+            except ConvergenceError as exc:
+                error = exc
+                self.flow.settings = plain
+                continue
+            self.cap_lowered = attempt == LOWER_CAP or self.cap_lowered
+            return result, True
+        raise error
 
     def solve(self, alpha_deg: float) -> dict:
         """Converge the flow at ``alpha_deg`` from the current state.
