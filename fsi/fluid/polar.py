@@ -59,11 +59,11 @@ requested one): the 8 deg soft wing at 30 mL needed 0.005 c/U for two steps of a
 MAX_VORTEX_CL = 3.0
 """Lift coefficients beyond this (transients) do not update the farfield vortex."""
 RESTART_CFL_FACTOR = 0.25
-"""A section flow that diverged from uniform flow is solved once more from uniform flow with
-the CFL cap lowered by this factor, which it keeps for its later solves
+"""A section flow that failed from uniform flow is solved once more from uniform flow with the
+CFL cap lowered by this factor, which it keeps for its later solves
 (:meth:`SectionFlow.solve_or_start_cold`)."""
 UNIFORM, LOWER_CAP = "uniform flow", "uniform flow with the CFL cap lowered"
-"""The restarts of a diverged section flow, as :attr:`SectionFlow.last_restart` names them."""
+"""The restarts of a failed section flow, as :attr:`SectionFlow.last_restart` names them."""
 VORTEX_STEPS = 10
 """An unsteady march sets the farfield vortex to the mean lift of this many steps."""
 COLUMNS = ["alpha_deg", "CL", "CD", "CM", "converged", "iterations", "wall_time_s", "mode",
@@ -603,8 +603,10 @@ class SectionFlow:
         """Converge the flow at ``alpha_deg`` from the current state.
 
         If the start from the previous angle's flow diverges, the angle is solved again from
-        uniform flow (:meth:`solve_or_start_cold`); its row then has ``restarted`` True. If
-        that diverges too, the previous angle's flow is kept for the next angle.
+        uniform flow, and if that diverges, from uniform flow with a lower CFL cap
+        (:meth:`solve_or_start_cold`); its row then has ``restarted`` True. If every attempt
+        diverges, the previous angle's flow is kept for the next angle. (A solve that only
+        stalls is continued, :meth:`converge`, but not restarted.)
         """
         self.set_alpha(alpha_deg)
         t0 = time.perf_counter()
