@@ -477,6 +477,46 @@ def test_a_point_whose_flow_does_not_settle_is_coupled_on_its_time_mean(tmp_path
     assert mean["two_way"]["CL_std"] < 1e-4 < mean["one_way"]["CL_std"]  # settled by then
 
 
+def test_a_coupled_flow_that_fails_starts_again_from_uniform_flow():
+    """A flow solve inside a coupling iteration that fails (a stand-in divergence of the
+    second static solve, the flow of coupling iteration 2) is solved again from uniform flow
+    on its shape, and the coupling goes on to the fixed point it reaches without the
+    failure: the same deformation and coefficients to the coupling's tolerance (1e-6 of the
+    interface displacement; measured: TE deflection 1.8e-7 apart, C_L 3e-8, C_D 5e-9, in 4
+    coupling iterations against 5); the record names the restart."""
+    from dataclasses import replace
+
+    from fsi.coupling.softwing import SoftWingFSI
+    from fsi.errors import ConvergenceError
+    from fsi.fluid.polar import UNIFORM
+
+    parts = _laminar_wing_case()
+    case = replace(parts["couple"], inflation_mL=[30.0])
+    records = []
+    for fail_at in (None, 2):
+        problem = SoftWingFSI(case, parts["mesh"], parts["coupling"], MPI.COMM_SELF)
+        problem.new_structure()
+        steady, calls = problem.flow_interface._steady, []
+
+        def flaky(steady=steady, calls=calls, fail_at=fail_at, section=problem.flow):
+            calls.append(section.at_freestream)
+            if len(calls) == fail_at:
+                raise ConvergenceError("stand-in divergence")
+            return steady()
+
+        problem.flow_interface._steady = flaky
+        records.append(problem.run_point(4.0, 30.0))
+        problem.destroy()
+    plain, restarted = records
+    assert plain["converged"] and restarted["converged"]
+    assert plain["flow_restarts"] == []
+    assert restarted["flow_restarts"] == [{"iteration": 2, "restart": UNIFORM}]
+    assert "flow_restarted" not in restarted["one_way"]
+    assert calls[fail_at] is True  # the retry of solve 2 began at uniform flow
+    for key in ("te_dy_m", "CL", "CD"):
+        assert restarted["two_way"][key] == pytest.approx(plain["two_way"][key], rel=1e-6)
+
+
 def test_time_windows_checkpoint_and_steady_fixed_point():
     """Time windows (BDF flow on the moving mesh, quasi-static flap): a window that needs many
     coupling iterations restarts each from its checkpoint (the flow advances one dt, not one

@@ -626,7 +626,7 @@ def test_a_section_that_diverges_from_uniform_flow_is_solved_with_a_lower_cfl_ca
         seen.clear()
         section.at_freestream = False
         result = section.solve_or_start_cold(lambda d=diverging: solve(d), "warm")
-        assert result == ("converged", diverging > 0) and section.last_restart == restart
+        assert result == "converged" and section.last_restart == restart
     assert section.flow.settings.cfl_max == RESTART_CFL_FACTOR * cap  # kept
     seen.clear()
     section.restart_from_freestream()  # lowered once: a cold start has no restart left

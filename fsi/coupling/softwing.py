@@ -13,7 +13,9 @@ Both give the trailing-edge deflection, the maximum camber, CL, CD, CL/CD; the t
 its coupling iterations. The flow is the section solver of :mod:`fsi.fluid.polar` (SST by
 default) with the wall split at the end of the rigid leading-edge insert: the part aft of it is
 the coupling interface. Angles rotate the freestream; every solve starts from the previous
-converged state (of the previous inflation, then of the previous angle).
+converged state (of the previous inflation, then of the previous angle). A static flow solve
+that fails, the one-way one or one inside a coupling iteration, starts again from uniform
+flow on its shape, then with a lower CFL cap (:class:`SectionInterface`).
 """
 
 import logging
@@ -157,6 +159,52 @@ CASE_TABLES = {"couple": CoupleCase, "mesh": AirfoilMesh, "coupling": CouplingSe
 """Tables of a coupling case file (``fsi couple CASE.toml``)."""
 
 
+class SectionInterface(FlowInterface):
+    """The section flow's coupling adapter, whose failed static solves start again.
+
+    A static solve that fails (diverges, or does not converge and has no time mean to fall
+    back on) is solved again on the same shape from uniform flow, then from uniform flow
+    with a lower CFL cap (:meth:`~fsi.fluid.polar.SectionFlow.solve_or_start_cold`). The
+    one-way flow of a point and the flows of its coupling iterations alike: at 0.25 m/s,
+    0 deg, 60 and 90 mL and at 0.40 m/s, 8 deg, 60 and 90 mL the one-way flow converged
+    and the flow of the second coupling iteration, started from it on the shape moved by
+    the first, stalled (relative residual 6e-7-2e-5 after 600 pseudo steps) or failed its
+    linear solve (0.6.1's paper study), and the coupling stopped there.
+
+    :attr:`restarts` lists the solves since :meth:`new_point` that restarted, as (k, the
+    restart's name) for its k-th static solve: the one-way flow is the first, and as the
+    first coupling iteration takes its forces, the k-th is the flow of coupling iteration k.
+
+    Args:
+        section: the section flow; its ``flow`` is the flow solved.
+        motion, tags, rho_kg_m3, time_mean: as :class:`~fsi.fluid.interface.FlowInterface`
+            (the steady solve is the section's lift-monitored ``converge``).
+    """
+
+    def __init__(self, section: SectionFlow, motion, tags: tuple[int, ...], rho_kg_m3: float,
+                 time_mean=None):
+        super().__init__(section.flow, motion, tags, rho_kg_m3, steady=section.converge,
+                         time_mean=time_mean)
+        self.section = section
+        self.new_point("the flow")
+
+    def new_point(self, what: str) -> None:
+        """The next solves are of a new coupled point ``what`` (named in the log)."""
+        self.what, self.solves, self.restarts = what, 0, []
+        self.try_steady_again()
+
+    def solve(self, displacement: np.ndarray, dt: float | None = None) -> np.ndarray:
+        if dt is not None:  # a time step is not restarted: its start is the last step's end
+            return super().solve(displacement, dt)
+        self.solves += 1
+        forces = self.section.solve_or_start_cold(
+            lambda: FlowInterface.solve(self, displacement),
+            f"{self.what}, static flow solve {self.solves}", after_restart=self.try_steady_again)
+        if self.section.last_restart is not None:
+            self.restarts.append((self.solves, self.section.last_restart))
+        return forces
+
+
 class SoftWingFSI:
     """The coupled problem for one section flow and one wing structure."""
 
@@ -173,8 +221,8 @@ class SoftWingFSI:
         self.flow = SectionFlow(polar, mesh_opts, comm, profile=self.section.profile(),
                                 soft_from_x_m=self.section.insert_x_over_c * c)
         self.motion = MeshMotion(self.flow.mesh, self.flow.tags, (SOFT_WALL,))
-        self.flow_interface = FlowInterface(
-            self.flow.flow, self.motion, (SOFT_WALL,), case.rho_kg_m3, steady=self.flow.converge,
+        self.flow_interface = SectionInterface(
+            self.flow, self.motion, (SOFT_WALL,), case.rho_kg_m3,
             time_mean=self._time_mean if case.unsteady_time_c > 0 else None)
         self.wing = None
         self.driver = None
@@ -259,16 +307,13 @@ class SoftWingFSI:
             if not inflation.converged:
                 raise ConvergenceError(f"inflation to {pressure:g} Pa: {inflation.message}")
         self.driver.restart_from_structure()
-        self.flow_interface.try_steady_again()
+        self.flow_interface.new_point(f"alpha {alpha_deg:g}, {volume_mL:g} mL")
         one_shape = self._shape()
         wall = self.driver.to_fluid.consistent(self.driver.x.reshape(-1, 2))
         # from the previous shape's flow the jump can be too large (0.25 m/s, 0 deg, 30 -> 60
-        # mL diverged): again from uniform flow on the new shape, an angle's first start
-        _, restarted = self.flow.solve_or_start_cold(
-            lambda: self.flow_interface.solve(wall),
-            f"alpha {alpha_deg:g}, {volume_mL:g} mL, the one-way flow",
-            after_restart=self.flow_interface.try_steady_again)
-        if restarted:
+        # mL diverged): then again from uniform flow on the new shape (SectionInterface)
+        self.flow_interface.solve(wall)
+        if self.flow.last_restart is not None:
             one_shape["flow_restarted"] = self.flow.last_restart
         one = {**one_shape, **self._coefficients()}
         # two-way
@@ -284,6 +329,8 @@ class SoftWingFSI:
             converged, history = False, exc.history
             record["error"] = str(exc)
         two = {**self._shape(), **self._coefficients()}
+        record["flow_restarts"] = [{"iteration": k, "restart": name}
+                                   for k, name in self.flow_interface.restarts if k > 1]
         record.update(two_way=two, converged=converged, coupling_iterations=len(history),
                       coupling_history=history, accelerator=self.coupling.accelerator,
                       force_balance=self.driver.balance(),

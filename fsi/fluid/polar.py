@@ -543,7 +543,7 @@ class SectionFlow:
                       t=self.alpha)
 
     def solve_or_start_cold[T](self, solve: Callable[[], T], what: str,
-                               after_restart: Callable[[], None] | None = None) -> tuple[T, bool]:
+                               after_restart: Callable[[], None] | None = None) -> T:
         """``solve()``; where it fails, again from uniform flow, then with a lower CFL cap.
 
         A failure is a ConvergenceError: a divergence, or for the soft wing's flow interface
@@ -567,15 +567,15 @@ class SectionFlow:
 
         ``after_restart`` runs after :meth:`restart_from_freestream`, before each restart's
         solve; :attr:`last_restart` names the restart that gave the result (None: none).
-        Returns (its result, whether it restarted); if the last attempt fails too, its
-        ConvergenceError is raised and the section's own cap is kept.
+        Returns the result; if the last attempt fails too, its ConvergenceError is raised
+        and the section's own cap is kept.
         """
         attempts = [UNIFORM] if not self.at_freestream else []
         if not self.cap_lowered:
             attempts.append(LOWER_CAP)
         self.last_restart = None
         try:
-            return solve(), False
+            return solve()
         except ConvergenceError as exc:
             error = exc
         plain = self.flow.settings
@@ -596,7 +596,7 @@ class SectionFlow:
                 self.flow.settings = plain
                 continue
             self.cap_lowered = attempt == LOWER_CAP or self.cap_lowered
-            return result, True
+            return result
         raise error
 
     def solve(self, alpha_deg: float) -> dict:
@@ -613,9 +613,9 @@ class SectionFlow:
         self.flow.save_state()
         cl_saved, warm = self.cl, not self.at_freestream
         try:
-            report, restarted = self.solve_or_start_cold(self.converge,
-                                                         f"alpha = {alpha_deg:g} deg")
+            report = self.solve_or_start_cold(self.converge, f"alpha = {alpha_deg:g} deg")
             converged, its = report.converged, report.iterations
+            restarted = self.last_restart is not None
         except ConvergenceError as exc:  # from uniform flow: back to the previous angle's
             log.warning("alpha = %g deg: %s", alpha_deg, exc)
             self.flow.restore_state()
