@@ -256,7 +256,7 @@ def _couple(args) -> int:
         case.model = args.model
     if args.accelerator is not None:
         coupling.accelerator = args.accelerator
-    _override(case, {"max_flow_iterations": args.max_flow_it,
+    _override(case, {"max_flow_iterations": args.max_flow_it, "cfl_max": args.cfl_max,
                      "unsteady_time_c": args.unsteady_time, "unsteady_dt_c": args.unsteady_dt})
     case.__post_init__()
     coupling.__post_init__()
@@ -284,7 +284,7 @@ def _polar(args) -> int:
                  "wall_law": args.wall_law, "wall_inflow": args.wall_inflow,
                  "unsteady_time_c": args.unsteady_time,
                  "unsteady_dt_c": args.unsteady_dt, "velocity_degree": args.velocity_degree,
-                 "grad_div": args.grad_div,
+                 "grad_div": args.grad_div, "cfl_max": args.cfl_max,
                  "aoa_deg": parse_aoa(args.aoa) if args.aoa is not None else None}
     _override(polar, overrides)
     _override(mesh, {"farfield_chords": args.farfield, "y_plus": args.y_plus,
@@ -374,6 +374,12 @@ def _study(args) -> int:
     return 0 if all(o.status == "done" for o in outcomes) else 3
 
 
+def _cfl_option(p) -> None:
+    """``--cfl-max`` of a section flow command."""
+    p.add_argument("--cfl-max", type=float, help="pseudo-time CFL cap of the flow, >= 2 "
+                   "(default 200 with SST, 1e4 laminar; a restart lowers it 4x)")
+
+
 def _unsteady_options(p, what: str, default_dt_c: float) -> None:
     """``--unsteady-time`` (doing ``what``) and ``--unsteady-dt`` of a section flow command."""
     p.add_argument("--unsteady-time", type=float, help=f"{what} (default 0: off)")
@@ -422,6 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grad-div", type=float, help="grad-div factor c_C >= 0 (default: 0 on "
                    "P1, 5 on P2-P1, 50 on P2-P1 with SST)")
     p.add_argument("--max-it", type=int, help="pseudo time steps per angle (default 300)")
+    _cfl_option(p)
     _unsteady_options(p, "march an angle whose steady solve does not converge in time for "
                       "this many convective times c/U (unsteady RANS) and report the means "
                       "over the second half", 0.01)
@@ -499,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--accelerator", help="constant|aitken|iqn-ils (default iqn-ils)")
     p.add_argument("--max-flow-it", type=int,
                    help="pseudo time steps of a steady flow solve (default 300)")
+    _cfl_option(p)
     _unsteady_options(p, "where a steady flow solve does not settle, march the flow this "
                       "many convective times c/U and load the wing with the mean forces over "
                       "the second half", 0.02)

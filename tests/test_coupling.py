@@ -318,6 +318,7 @@ def test_bench_case_file_refuses_bad_input_and_is_written_back(tmp_path, capsys)
     ("couple", "inflation_mL", [0.0, 150.0], "couple.inflation_mL"),
     ("couple", "unsteady_dt_c", 0.0, "couple.unsteady_dt_c"),
     ("couple", "unsteady_time_c", 0.1, "couple.unsteady_time_c"),  # under 10 steps
+    ("couple", "cfl_max", 1.0, "couple.cfl_max"),
     ("coupling", "accelerator", "anderson", "coupling.accelerator"),
     ("coupling", "omega", 0.0, "coupling.omega"),
     ("coupling", "max_iterations", 0, "coupling.max_iterations"),

@@ -193,6 +193,7 @@ def test_case_file_is_read_and_checked(tmp_path):
     (["--unsteady-time", "0.05"], "unsteady_time_c"),
     (["--velocity-degree", "3"], "velocity_degree"),
     (["--grad-div", "-2"], "grad_div"),
+    (["--cfl-max", "1"], "cfl_max"),
     (["--model", "sst", "--wall-law", "spalding"], "velocity_degree"),
 ])
 def test_bad_input_is_refused(tmp_path, args, name):
@@ -596,7 +597,8 @@ def test_a_section_that_diverges_from_uniform_flow_is_solved_with_a_lower_cfl_ca
     uniform flow, and if that diverges too, from uniform flow with the CFL cap lowered by
     RESTART_CFL_FACTOR; the section keeps the lowered cap for its later solves and lowers it
     only once. If every attempt diverges, the last error is raised and the cap is the
-    section's own. (The solves are stand-ins that diverge a given number of times.)"""
+    section's own (the case's ``cfl_max``). (The solves are stand-ins that diverge a given
+    number of times.)"""
     from mpi4py import MPI
 
     from fsi.errors import ConvergenceError
@@ -604,10 +606,11 @@ def test_a_section_that_diverges_from_uniform_flow_is_solved_with_a_lower_cfl_ca
     from fsi.fluid.polar import LOWER_CAP, RESTART_CFL_FACTOR, UNIFORM, PolarCase, SectionFlow
 
     case = PolarCase(profile="naca0012", chord_m=1.0, reynolds=1000.0, nu_m2_s=1e-3,
-                     model="laminar", aoa_deg=[4.0])
+                     model="laminar", aoa_deg=[4.0], cfl_max=40.0)  # the case's own cap
     section = SectionFlow(case, AirfoilMesh(farfield_chords=20, surface_cells=60),
                           MPI.COMM_SELF)
     cap = section.flow.settings.cfl_max
+    assert cap == 40.0
     seen = []
 
     def solve(diverging: int):

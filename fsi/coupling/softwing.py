@@ -98,6 +98,8 @@ class CoupleCase:
             nodal forces over the second half (the coefficients are the means too). The
             rest of that point's coupling iterations march as well. 0: off.
         unsteady_dt_c: the time step of those marches [c/U].
+        cfl_max: the flow's pseudo-time CFL cap, >= 2, or 0 (default) for the section's own
+            (200 with SST; ``PolarCase.cfl_max``).
     """
 
     speed_m_s: float = 0.40
@@ -112,6 +114,7 @@ class CoupleCase:
     cd_tol: float = 1e-5
     unsteady_time_c: float = 0.0
     unsteady_dt_c: float = 0.02
+    cfl_max: float = 0.0
 
     def __post_init__(self):
         lo, hi = INFLATION_RANGE_ML
@@ -130,6 +133,7 @@ class CoupleCase:
             "cl_tol": (self.cl_tol > 0, "> 0"),
             "cd_tol": (self.cd_tol > 0, "> 0"),
             "unsteady_dt_c": (0 < self.unsteady_dt_c <= 0.5, "(0, 0.5] c/U"),
+            "cfl_max": (self.cfl_max >= 2 or self.cfl_max == 0, ">= 2, or 0 for the default"),
             "unsteady_time_c": (self.unsteady_time_c == 0
                                 or self.unsteady_time_c >= 10 * self.unsteady_dt_c,
                                 f"0 (off) or >= 10 steps ({10 * self.unsteady_dt_c:g} c/U)"),
@@ -217,7 +221,7 @@ class SoftWingFSI:
         polar = PolarCase(profile="naca0016", chord_m=c, speed_m_s=case.speed_m_s,
                           nu_m2_s=case.nu_m2_s, aoa_deg=list(case.aoa_deg), model=case.model,
                           max_iterations=case.max_flow_iterations, cl_tol=case.cl_tol,
-                          cd_tol=case.cd_tol)
+                          cd_tol=case.cd_tol, cfl_max=case.cfl_max)
         self.flow = SectionFlow(polar, mesh_opts, comm, profile=self.section.profile(),
                                 soft_from_x_m=self.section.insert_x_over_c * c)
         self.motion = MeshMotion(self.flow.mesh, self.flow.tags, (SOFT_WALL,))

@@ -58,6 +58,8 @@ UNSTEADY_REGROW_STEPS = 10
 requested one): the 8 deg soft wing at 30 mL needed 0.005 c/U for two steps of a start."""
 MAX_VORTEX_CL = 3.0
 """Lift coefficients beyond this (transients) do not update the farfield vortex."""
+SST_CFL_MAX, LAMINAR_CFL_MAX = 200.0, 1e4
+"""The pseudo-time CFL caps of a section flow with SST and laminar (``PolarCase.cfl_max``)."""
 RESTART_CFL_FACTOR = 0.25
 """A section flow that failed from uniform flow is solved once more from uniform flow with the
 CFL cap lowered by this factor, which it keeps for its later solves
@@ -105,6 +107,9 @@ class PolarCase:
         grad_div: factor c_C of the grad-div term, >= 0, or -1 (default) for the
             discretisation's own: 0 on P1 (:data:`~fsi.fluid.ns.P1_GRAD_DIV`), on Taylor-Hood
             5 laminar and 50 with SST (:data:`~fsi.fluid.rans.BOUNDARY_LAYER_GRAD_DIV`).
+        cfl_max: cap of the pseudo-time CFL number (from 5, x1.3 per step), >= 2, or 0
+            (default) for the model's own: :data:`SST_CFL_MAX` with SST, 1e4 laminar. A
+            restart may lower it (:meth:`SectionFlow.solve_or_start_cold`).
     """
 
     profile: str = "naca0016"
@@ -125,6 +130,7 @@ class PolarCase:
     unsteady_dt_c: float = 0.01
     velocity_degree: int = 2
     grad_div: float = -1.0
+    cfl_max: float = 0.0
 
     def __post_init__(self):
         if not self.chord_m > 0:
@@ -160,6 +166,8 @@ class PolarCase:
                                  "for P1)")
         if not (self.grad_div >= 0 or self.grad_div == -1):
             raise ParameterError("grad_div", self.grad_div, ">= 0, or -1 for the default")
+        if not (self.cfl_max >= 2 or self.cfl_max == 0):
+            raise ParameterError("cfl_max", self.cfl_max, ">= 2, or 0 for the default")
         if not 0 < self.unsteady_dt_c <= 0.5:
             raise ParameterError("unsteady_dt_c", self.unsteady_dt_c, "(0, 0.5] c/U")
         if self.unsteady_time_c < 0 or 0 < self.unsteady_time_c < 10 * self.unsteady_dt_c:
@@ -279,7 +287,8 @@ class SectionFlow:
         if turbulence is None:
             settings = FlowSettings(degree=case.velocity_degree,
                                     grad_div=_grad_div(case, FlowSettings.grad_div),
-                                    cfl_initial=5.0, cfl_growth=1.3, cfl_max=1e4,
+                                    cfl_initial=min(5.0, case.cfl_max or 5.0), cfl_growth=1.3,
+                                    cfl_max=case.cfl_max or LAMINAR_CFL_MAX,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations)
         else:  # as on the TMR flat plate
             from fsi.fluid.rans import BOUNDARY_LAYER_GRAD_DIV
@@ -289,7 +298,8 @@ class SectionFlow:
             # and CL to 1e-9 in 43 s against 70 s (coarse soft-wing mesh, 0.40 m/s, 2 deg,
             # 2 ranks). Chord steps took 25 s here but diverged on a 24 x 32 flat plate.
             settings = FlowSettings(degree=case.velocity_degree,
-                                    cfl_initial=5.0, cfl_growth=1.3, cfl_max=200.0,
+                                    cfl_initial=min(5.0, case.cfl_max or 5.0), cfl_growth=1.3,
+                                    cfl_max=case.cfl_max or SST_CFL_MAX,
                                     grad_div=_grad_div(case, BOUNDARY_LAYER_GRAD_DIV),
                                     lag_tau=True,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations,
