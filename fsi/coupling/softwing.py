@@ -169,11 +169,12 @@ class SectionInterface(FlowInterface):
     A static solve that fails (diverges, or does not converge and has no time mean to fall
     back on) is solved again on the same shape from uniform flow, then from uniform flow
     with a lower CFL cap (:meth:`~fsi.fluid.polar.SectionFlow.solve_or_start_cold`). The
-    one-way flow of a point and the flows of its coupling iterations alike: at 0.25 m/s,
-    0 deg, 60 and 90 mL and at 0.40 m/s, 8 deg, 60 and 90 mL the one-way flow converged
-    and the flow of the second coupling iteration, started from it on the shape moved by
-    the first, stalled (relative residual 6e-7-2e-5 after 600 pseudo steps) or failed its
-    linear solve (0.6.1's paper study), and the coupling stopped there.
+    one-way flow of a point and the flows of its coupling iterations alike: in 0.6.1's
+    paper study seven points (0.25 m/s, 0 deg, 60 and 90 mL; 0.40 m/s, 8 deg, 60 and 90 mL,
+    and 10 deg, 30 to 90 mL) had a converged one-way flow and stopped in a coupling
+    iteration (the 2nd to the 6th) whose flow, started from the previous iteration's on the
+    moved shape, stalled (|R| 6e-7 to 2e-5 after 600 pseudo steps) or failed its linear
+    solve.
 
     :attr:`restarts` lists the solves since :meth:`new_point` that restarted, as (k, the
     restart's name) for its k-th static solve: the one-way flow is the first, and as the
