@@ -174,7 +174,8 @@ class SectionInterface(FlowInterface):
     and 10 deg, 30 to 90 mL) had a converged one-way flow and stopped in a coupling
     iteration (the 2nd to the 6th) whose flow, started from the previous iteration's on the
     moved shape, stalled (|R| 6e-7 to 2e-5 after 600 pseudo steps) or failed its linear
-    solve.
+    solve. Not yet a cure for them: at 0.40 m/s, 8 deg, 60 mL the flow of iteration 2
+    stalled from all three starts (measured; README, "The paper study").
 
     :attr:`restarts` lists the solves since :meth:`new_point` that restarted, as (k, the
     restart's name) for its k-th static solve: the one-way flow is the first, and as the
