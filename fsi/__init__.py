@@ -6,4 +6,4 @@ before ``dolfinx`` or ``petsc4py``; doing it here, once, makes every ``import fs
 
 import dolfinx_solver  # noqa: F401  (must precede dolfinx/petsc4py)
 
-__version__ = "0.6.2"  # part of every study case's hash: raise it when results change
+__version__ = "0.6.3"  # part of every study case's hash: raise it when results change

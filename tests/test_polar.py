@@ -571,22 +571,24 @@ def test_the_angle_after_a_failed_factorisation_converges(monkeypatch):
 def test_an_angle_whose_warm_start_diverges_is_solved_from_uniform_flow():
     """The P1 NACA 0009 section at the glider's Re_c 3e4 (SST, Spalding walls, 33 cells per
     side) diverged at 6 deg from its 0 deg flow (SST live from the first step, CFL to 200:
-    C_L -0.96 at step 14, NaN by step 52). The polar now solves such an angle again from
-    uniform flow, where SST starts frozen: it converges to the flow that 6 deg alone gives."""
+    C_L -0.96 at step 14, NaN by step 52). On the canonically numbered meshes of version
+    0.6.3 6 deg converges from there on 33 cells and diverges on 34 and 35; 8 deg diverges
+    on all three. The polar solves such an angle again from uniform flow, where SST starts
+    frozen: it converges to the flow that 8 deg alone gives."""
     from mpi4py import MPI
 
     from fsi.fluid.airfoil import AirfoilMesh
     from fsi.fluid.polar import PolarCase, SectionFlow
 
-    case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[0.0, 6.0],
+    case = PolarCase(profile="naca0009", chord_m=0.06, speed_m_s=0.5, aoa_deg=[0.0, 8.0],
                      model="sst", wall_law="spalding", velocity_degree=1)
     mesh = AirfoilMesh(surface_cells=33, y_plus=50.0)
     polar = SectionFlow(case, mesh, MPI.COMM_SELF)
     first = polar.solve(0.0)
     assert first["converged"] and not first["restarted"]
-    row = polar.solve(6.0)
+    row = polar.solve(8.0)
     assert row["converged"] and row["restarted"]
-    alone = SectionFlow(case, mesh, MPI.COMM_SELF).solve(6.0)
+    alone = SectionFlow(case, mesh, MPI.COMM_SELF).solve(8.0)
     assert alone["converged"] and not alone["restarted"]
     for key in ("CL", "CD", "CM"):
         assert row[key] == pytest.approx(alone[key], rel=1e-4, abs=1e-6), key

@@ -830,6 +830,7 @@ class IncompressibleFlow:
             ksp.setType("gmres")
             ksp.setGMRESRestart(min(s.krylov_max_it, 100))
             ksp.setTolerances(rtol=s.krylov_rtol, atol=0.0, max_it=s.krylov_max_it)
+            reproducible_gmres(ksp)
         else:
             ksp.setType("preonly")
         ksp.setFromOptions()
@@ -1517,6 +1518,26 @@ class IncompressibleFlow:
 
     def restore_state(self):
         self.restore(self._saved)
+
+
+def reproducible_gmres(ksp: PETSc.KSP) -> None:
+    """Orthogonalise ``ksp``'s GMRES basis by modified Gram-Schmidt: repeatable runs.
+
+    Call before ``ksp.setFromOptions()``, which reads it (a user's
+    ``-<prefix>ksp_gmres_classicalgramschmidt`` still wins). With PETSc's default, classical
+    Gram-Schmidt, two runs of the same SST section flow on the same mesh (the same node
+    coordinates and numbering, bit for bit), rank and machine had the same states after
+    5 factorised pseudo steps and different ones from the first GMRES step with a lagged
+    Jacobian on (NACA 0012, Re 1e5, P1, wall function; C_L 1e-16 apart after 184 steps);
+    with address-space randomisation off (``setarch -R``) they were identical, so its
+    rounding depends on where the vectors lie in memory. With modified Gram-Schmidt the
+    runs were identical (3 of 3, and 4 of 4 ``fsi polar`` runs on canonically numbered
+    meshes, :func:`~fsi.geometry.meshing.number_canonically`), with the residuals of the
+    classical one to 15 digits.
+    """
+    options = PETSc.Options(ksp.getOptionsPrefix())
+    if not options.hasName("ksp_gmres_classicalgramschmidt"):
+        options.setValue("ksp_gmres_modifiedgramschmidt", True)
 
 
 MAX_REJECTIONS = 20

@@ -562,9 +562,10 @@ class SectionFlow:
         1. from uniform flow, if ``solve()`` started from a previous flow (another angle's,
            another shape's): with SST the cold start holds the turbulence frozen until the
            flow has settled, which a warm start cannot. The P1 NACA 0009 section with SST and
-           wall functions diverged from its 0 deg flow at 6 deg and converges from uniform
-           flow (the test); the 2D soft wing at 0.25 m/s, 0 deg diverged from the 30 mL flow
-           at 60 mL.
+           wall functions diverges from its 0 deg flow at 8 deg and converges from uniform
+           flow (the test; 6 deg diverged on the mesh as gmsh numbered it, before version
+           0.6.3, and on its canonical numbering converges warm); the 2D soft wing at
+           0.25 m/s, 0 deg diverged from the 30 mL flow at 60 mL.
         2. from uniform flow with the CFL cap lowered by :data:`RESTART_CFL_FACTOR`, unless
            it is lowered already; the section keeps that cap for its later solves (the next
            inflations and the coupled flows of a soft wing, the next angles of a polar). The

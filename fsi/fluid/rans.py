@@ -51,7 +51,14 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fsi.errors import ConvergenceError, ParameterError, check_ranges
-from fsi.fluid.ns import LINEAR_SOLVERS, Farfield, Inlet, Wall, farfield_dirichlet_mask
+from fsi.fluid.ns import (
+    LINEAR_SOLVERS,
+    Farfield,
+    Inlet,
+    Wall,
+    farfield_dirichlet_mask,
+    reproducible_gmres,
+)
 from fsi.fluid.walldistance import wall_distance
 
 log = logging.getLogger("fsi.fluid")
@@ -464,6 +471,7 @@ class RANSSolver:
         if self.settings.linear_solver == "ilu":
             ksp.setType("gmres")
             ksp.setTolerances(rtol=ILU_RTOL, atol=0.0, max_it=ILU_MAX_IT)
+            reproducible_gmres(ksp)
             ksp.getPC().setType("asm")
         else:
             ksp.setType("preonly")
