@@ -265,6 +265,8 @@ def cylinder_separation(reynolds: float = 40.0, mesh_opts: FreeCylinderMesh | No
     back = flow.reversed_flow(CYLINDER, (1.0, 0.0), (0.0, 1.0))
     s = np.linspace(0.5, 0.5 + 6.0, 601)
     ux = evaluate(flow.velocity(), np.column_stack([s, np.zeros_like(s)]))[:, 0]
+    # no-slip at s = 0.5: round-off there is no backflow (it made a wake of 1e-16 D at Re 5)
+    ux = np.where(np.abs(ux) < 1e-12, 0.0, ux)
     ahead = np.flatnonzero((ux[:-1] < 0) & (ux[1:] >= 0))
     if len(ahead):
         i = ahead[-1]

@@ -284,10 +284,11 @@ class SectionFlow:
                                     RANSSettings(initial_viscosity_ratio=1000.0,
                                                  frozen_iterations=30),
                                     velocity_degree=case.velocity_degree)
+        cfl_initial = min(5.0, case.cfl_max or 5.0)
         if turbulence is None:
             settings = FlowSettings(degree=case.velocity_degree,
                                     grad_div=_grad_div(case, FlowSettings.grad_div),
-                                    cfl_initial=min(5.0, case.cfl_max or 5.0), cfl_growth=1.3,
+                                    cfl_initial=cfl_initial, cfl_growth=1.3,
                                     cfl_max=case.cfl_max or LAMINAR_CFL_MAX,
                                     steady_rtol=1e-8, steady_max_it=case.max_iterations)
         else:  # as on the TMR flat plate
@@ -298,7 +299,7 @@ class SectionFlow:
             # and CL to 1e-9 in 43 s against 70 s (coarse soft-wing mesh, 0.40 m/s, 2 deg,
             # 2 ranks). Chord steps took 25 s here but diverged on a 24 x 32 flat plate.
             settings = FlowSettings(degree=case.velocity_degree,
-                                    cfl_initial=min(5.0, case.cfl_max or 5.0), cfl_growth=1.3,
+                                    cfl_initial=cfl_initial, cfl_growth=1.3,
                                     cfl_max=case.cfl_max or SST_CFL_MAX,
                                     grad_div=_grad_div(case, BOUNDARY_LAYER_GRAD_DIV),
                                     lag_tau=True,
