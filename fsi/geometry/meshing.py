@@ -28,7 +28,7 @@ def gmsh_session(verbose: bool = False):
 
 SNAP_BITS = 40
 """Coordinates are rounded to 2^-SNAP_BITS of the mesh's extent (rounded up to a power of 2):
-2e-12 m on a 4.6 m domain, 1e-6 of the smallest wall cell of our meshes' y+ ~ 1 airfoils."""
+7e-12 m on a 4.6 m domain; 1.2e-10 m, 3e-5 of the first cell, on TMR's NACA 0012 at y+ 1."""
 
 
 def snap_quantum(points: np.ndarray) -> float:
