@@ -107,6 +107,30 @@ def test_section_polar_serial_and_parallel_agree():
     assert rel.max() < 1e-6, rel
 
 
+@pytest.mark.mpi
+def test_a_rank_without_wall_function_facets_does_not_hang():
+    """SST with Spalding walls on a mesh small enough that one of 2 ranks has no wall facet
+    (the mirrored NACA 0012, 40 cells per side, farfield 10 chords): until version 0.6.3 only
+    the ranks with wall facets made the velocity Function in ``wall_friction``, a collective
+    call, and ``fsi polar`` hung. 20 pseudo steps on 1 and 2 ranks give C_L to 1e-6."""
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", reynolds=1e5, aoa_deg=[4.0], model="sst",
+                     wall_law="spalding", velocity_degree=1, max_iterations=20)
+    mesh = AirfoilMesh(farfield_chords=10, surface_cells=40, y_plus=30)
+    cl = {}
+    for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
+        section = SectionFlow(case, mesh, comm)
+        section.set_alpha(4.0)
+        section.flow.solve_steady()
+        cl[name] = section.coefficients()["CL"]
+        if name == "world" and comm.size > 1:
+            facets = len(section.flow.wall_friction()["facets"])
+            assert comm.allreduce(facets == 0, op=MPI.LOR)  # the case this test is for
+    assert abs(cl["world"] - cl["self"]) < 1e-6 * abs(cl["self"]), cl
+
+
 def _relative_spread(run) -> np.ndarray:
     """|run(world) - run(self)| / |run(self)| for a function of the communicator."""
     world, alone = (np.asarray(run(comm)) for comm in (MPI.COMM_WORLD, MPI.COMM_SELF))

@@ -763,8 +763,9 @@ class IncompressibleFlow:
         facets, cells, mid, normal, h_n = self._wall_law_data()
         pad = np.zeros((len(mid), 3))
         pad[:, : self.gdim] = mid
+        u = self.velocity()  # on every rank: making a Function is collective
         if len(cells):
-            du = (self.velocity().eval(pad, cells) - self.mesh_velocity.eval(pad, cells)) \
+            du = (u.eval(pad, cells) - self.mesh_velocity.eval(pad, cells)) \
                 .reshape(len(cells), self.gdim)
         else:
             du = np.zeros((0, self.gdim))
