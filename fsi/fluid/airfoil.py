@@ -221,13 +221,7 @@ def _mirrored_mesh(profile: Profile, opts: AirfoilMesh, first: float, R: float, 
     import dolfinx
     import ufl
 
-    from fsi.geometry.meshing import (
-        canonical_rank,
-        canonical_rows,
-        gmsh_session,
-        snap,
-        snap_quantum,
-    )
+    from fsi.geometry.meshing import gmsh_session, number_arrays_canonically
 
     c = profile.chord
     x_all = np.zeros((0, 2))
@@ -237,13 +231,7 @@ def _mirrored_mesh(profile: Profile, opts: AirfoilMesh, first: float, R: float, 
         if comm.rank == 0:
             try:
                 x_half, tri = _half_mesh(model, profile, opts, first, R, centre)
-                # numbered by its snapped coordinates, not as gmsh had it (see
-                # number_canonically)
-                x_half = snap(x_half, snap_quantum(x_half))
-                rank = canonical_rank(x_half)
-                x_half[rank] = x_half.copy()
-                tri = rank[tri]
-                tri = tri[canonical_rows(tri)]
+                x_half, tri = number_arrays_canonically(x_half, tri)  # not as gmsh had it
                 on_axis = np.abs(x_half[:, 1]) < 1e-14 * c
                 n = len(x_half)
                 mirror_index = np.where(on_axis, np.arange(n),

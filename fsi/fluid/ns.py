@@ -462,6 +462,7 @@ class IncompressibleFlow:
         self._tau_inv_dt = fem.Constant(mesh, PETSc.ScalarType(0.0))  # 1/dt in the taus
         self._body_force = body_force
         self._wall_tau, self._wall_facets = None, None
+        self._u_wall = None  # the velocity wall_friction evaluates, made once
         self._wall_dtau = None  # d tau_B / d|u_t| / |u_t| of a Spalding wall (Jacobian only)
         self._wall_jacobian = []  # the law's slope terms of the Jacobian, per Spalding wall
         self.wall_y_plus = np.zeros(0)
@@ -763,7 +764,10 @@ class IncompressibleFlow:
         facets, cells, mid, normal, h_n = self._wall_law_data()
         pad = np.zeros((len(mid), 3))
         pad[:, : self.gdim] = mid
-        u = self.velocity()  # on every rank: making a Function is collective
+        if self._u_wall is None:  # on every rank: making a Function is collective
+            self._u_wall = fem.Function(self.V)
+        u = self._u_wall
+        u.x.array[:] = self.w.x.array[self._V_to_W]
         if len(cells):
             du = (u.eval(pad, cells) - self.mesh_velocity.eval(pad, cells)) \
                 .reshape(len(cells), self.gdim)

@@ -56,6 +56,20 @@ def canonical_rows(rows: np.ndarray) -> np.ndarray:
     return np.lexsort(key.T[::-1])
 
 
+def number_arrays_canonically(points: np.ndarray, cells: np.ndarray):
+    """:func:`number_canonically` for a mesh given as arrays (0-based cells).
+
+    Returns ``points`` snapped and in the order of their coordinates, and ``cells``
+    renumbered and in the order of their nodes.
+    """
+    points = snap(points, snap_quantum(points))
+    rank = canonical_rank(points)
+    ordered = np.empty_like(points)
+    ordered[rank] = points
+    cells = rank[cells]
+    return ordered, cells[canonical_rows(cells)]
+
+
 def number_canonically(model) -> float:
     """Number gmsh's mesh by its coordinates; return the quantum to :func:`snap` them to.
 
