@@ -131,6 +131,50 @@ def test_a_rank_without_wall_function_facets_does_not_hang():
     assert abs(cl["world"] - cl["self"]) < 1e-6 * abs(cl["self"]), cl
 
 
+REPEATABLE_LU = {f"{prefix}pc_factor_mat_solver_type": "superlu_dist"
+                 for prefix in ("fsi_fluid_", "fsi_rans_k_", "fsi_rans_w_")}
+"""PETSc options that give the flow's and the turbulence's LU to SuperLU_DIST (README,
+Conventions, "Repeatable runs")."""
+
+
+@pytest.mark.mpi
+def test_the_same_flow_twice_on_2_ranks_is_the_same_bit_for_bit_with_superlu_dist():
+    """Everything of a parallel SST section flow but MUMPS repeats: two solves of the same case
+    in one process (mesh, partition, assembly, wall law, lagged-Jacobian GMRES) give the same
+    state, bit for bit, when the LU factorisations are SuperLU_DIST's. (MUMPS's parallel
+    factorisation rounds differently from one factorisation of the same matrix to the next:
+    session 51 found 2-rank solutions of one assembled matrix differing run to run and
+    within a run, where SuperLU_DIST's were the same; serially both repeat.)"""
+    from petsc4py import PETSc
+
+    from fsi.fluid.airfoil import AirfoilMesh
+    from fsi.fluid.polar import PolarCase, SectionFlow
+
+    case = PolarCase(profile="naca0012", reynolds=1e5, aoa_deg=[4.0], model="sst",
+                     wall_law="spalding", velocity_degree=1, max_iterations=20)
+    mesh = AirfoilMesh(farfield_chords=10, surface_cells=40, y_plus=30)
+    options = PETSc.Options()
+    for key, value in REPEATABLE_LU.items():
+        options.setValue(key, value)
+    runs = []
+    try:
+        for _ in range(2):
+            section = SectionFlow(case, mesh, MPI.COMM_WORLD)
+            section.set_alpha(4.0)
+            section.flow.solve_steady()
+            assert section.flow.ksp.getPC().getFactorSolverType() == "superlu_dist"
+            rans = section.flow.turbulence
+            runs.append((section.coefficients()["CL"], section.flow.w.x.array.copy(),
+                         rans.k.x.array.copy(), rans.W.x.array.copy()))
+    finally:
+        for key in REPEATABLE_LU:
+            options.delValue(key)
+    first, second = runs
+    assert first[0] == second[0], (first[0], second[0])
+    for a, b in zip(first[1:], second[1:], strict=True):
+        assert np.array_equal(a, b), np.abs(a - b).max()
+
+
 def _relative_spread(run) -> np.ndarray:
     """|run(world) - run(self)| / |run(self)| for a function of the communicator."""
     world, alone = (np.asarray(run(comm)) for comm in (MPI.COMM_WORLD, MPI.COMM_SELF))
