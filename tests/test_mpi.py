@@ -107,23 +107,30 @@ def test_section_polar_serial_and_parallel_agree():
     assert rel.max() < 1e-6, rel
 
 
-@pytest.mark.mpi
-def test_a_rank_without_wall_function_facets_does_not_hang():
-    """SST with Spalding walls on a mesh small enough that one of 2 ranks has no wall facet
-    (the mirrored NACA 0012, 40 cells per side, farfield 10 chords): until version 0.6.3 only
-    the ranks with wall facets made the velocity Function in ``wall_friction``, a collective
-    call, and ``fsi polar`` hung. 20 pseudo steps on 1 and 2 ranks give C_L to 1e-6."""
+def _small_sst_section(comm):
+    """The mirrored NACA 0012 (40 cells per side, farfield 10 chords), SST with Spalding
+    walls, P1, Re 1e5, after 20 pseudo steps at 4 deg."""
     from fsi.fluid.airfoil import AirfoilMesh
     from fsi.fluid.polar import PolarCase, SectionFlow
 
     case = PolarCase(profile="naca0012", reynolds=1e5, aoa_deg=[4.0], model="sst",
                      wall_law="spalding", velocity_degree=1, max_iterations=20)
     mesh = AirfoilMesh(farfield_chords=10, surface_cells=40, y_plus=30)
+    section = SectionFlow(case, mesh, comm)
+    section.set_alpha(4.0)
+    section.flow.solve_steady()
+    return section
+
+
+@pytest.mark.mpi
+def test_a_rank_without_wall_function_facets_does_not_hang():
+    """SST with Spalding walls on a mesh small enough that one of 2 ranks has no wall facet
+    (the mirrored NACA 0012, 40 cells per side, farfield 10 chords): until version 0.6.3 only
+    the ranks with wall facets made the velocity Function in ``wall_friction``, a collective
+    call, and ``fsi polar`` hung. 20 pseudo steps on 1 and 2 ranks give C_L to 1e-6."""
     cl = {}
     for name, comm in (("world", MPI.COMM_WORLD), ("self", MPI.COMM_SELF)):
-        section = SectionFlow(case, mesh, comm)
-        section.set_alpha(4.0)
-        section.flow.solve_steady()
+        section = _small_sst_section(comm)
         cl[name] = section.coefficients()["CL"]
         if name == "world" and comm.size > 1:
             facets = len(section.flow.wall_friction()["facets"])
@@ -147,21 +154,13 @@ def test_the_same_flow_twice_on_2_ranks_is_the_same_bit_for_bit_with_superlu_dis
     within a run, where SuperLU_DIST's were the same; serially both repeat.)"""
     from petsc4py import PETSc
 
-    from fsi.fluid.airfoil import AirfoilMesh
-    from fsi.fluid.polar import PolarCase, SectionFlow
-
-    case = PolarCase(profile="naca0012", reynolds=1e5, aoa_deg=[4.0], model="sst",
-                     wall_law="spalding", velocity_degree=1, max_iterations=20)
-    mesh = AirfoilMesh(farfield_chords=10, surface_cells=40, y_plus=30)
     options = PETSc.Options()
     for key, value in REPEATABLE_LU.items():
         options.setValue(key, value)
     runs = []
     try:
         for _ in range(2):
-            section = SectionFlow(case, mesh, MPI.COMM_WORLD)
-            section.set_alpha(4.0)
-            section.flow.solve_steady()
+            section = _small_sst_section(MPI.COMM_WORLD)
             assert section.flow.ksp.getPC().getFactorSolverType() == "superlu_dist"
             rans = section.flow.turbulence
             runs.append((section.coefficients()["CL"], section.flow.w.x.array.copy(),
