@@ -766,8 +766,7 @@ class IncompressibleFlow:
         pad[:, : self.gdim] = mid
         if self._u_wall is None:  # on every rank: making a Function is collective
             self._u_wall = fem.Function(self.V)
-        u = self._u_wall
-        u.x.array[:] = self.w.x.array[self._V_to_W]
+        u = self.velocity(out=self._u_wall)
         if len(cells):
             du = (u.eval(pad, cells) - self.mesh_velocity.eval(pad, cells)) \
                 .reshape(len(cells), self.gdim)
@@ -1158,9 +1157,12 @@ class IncompressibleFlow:
 
     # -- output ---------------------------------------------------------------------------
 
-    def velocity(self) -> fem.Function:
-        """The velocity as a Function of the (collapsed) velocity space."""
-        u = fem.Function(self.V, name="velocity")
+    def velocity(self, out: fem.Function | None = None) -> fem.Function:
+        """The velocity as a Function of the (collapsed) velocity space.
+
+        A new Function, or ``out`` (a Function of ``self.V``) overwritten and returned.
+        """
+        u = fem.Function(self.V, name="velocity") if out is None else out
         u.x.array[:] = self.w.x.array[self._V_to_W]
         return u
 
