@@ -541,7 +541,8 @@ def test_a_polar_sweeps_out_from_0_deg_and_goes_on_from_the_points_it_has():
 
 def test_warm_start_from_the_turned_neighbour_gives_the_same_flow(tmp_path):
     """A polar angle started from its neighbour's flow (turned with the body, interpolated
-    onto the new mesh) converges to the coefficients of a start from uniform flow."""
+    onto the new mesh) converges to the coefficients of a start from uniform flow. A later
+    run asked for a new angle alone starts it from the nearest angle the polar has."""
     rows = {}
     for warm in (False, True):
         case = _tiny_case(aoa_deg=[0.0, 2.0, -2.0], warm_start=warm)
@@ -553,6 +554,9 @@ def test_warm_start_from_the_turned_neighbour_gives_the_same_flow(tmp_path):
         assert cold["converged"] and warm["converged"]
         for key in ("CL", "CD", "CM_pitch"):
             assert abs(warm[key] - cold[key]) < 1e-4 * max(abs(cold[key]), 0.01), key
+    new = run_glider_polar(_tiny_case(aoa_deg=[4.0], warm_start=True), tmp_path / "True",
+                           comm=MPI.COMM_SELF, fields=False)
+    assert [r["alpha_deg"] for r in new] == [4.0] and new[0]["start_alpha_deg"] == 2.0
 
 
 def test_sst_warm_start_with_k_and_omega_skips_the_frozen_start(tmp_path):

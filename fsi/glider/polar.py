@@ -146,6 +146,26 @@ IN_MEMORY_STARTS = 2
 """Converged flows a polar keeps in memory as starts; older ones are read from their files."""
 
 
+def _unasked_starts(out: Path, angles, digest: str, key: str, comm) -> dict[float, Path]:
+    """The start files of the converged angles in ``out`` that were not asked for, by angle.
+
+    A run asked for some angles of a polar (or for new ones) starts them from the nearest
+    converged flow the directory holds, not only from those among the angles asked for.
+    """
+    asked = {_point_path(out, a).name for a in angles}
+    found = None
+    if comm.rank == 0:
+        found = sorted(float(p.name[len("alpha_"):-len(".start.npz")])
+                       for p in (out / "points").glob("alpha_*.start.npz")
+                       if p.name.replace(".start.npz", ".json") not in asked)
+    starts = {}
+    for alpha in comm.bcast(found, root=0):
+        path = _point_path(out, alpha)
+        if load_point(path, digest, comm, retry=True, key=key) is not None:  # converged only
+            starts[alpha] = _start_path(path)
+    return starts
+
+
 def _next_angle(pending: list[float], starts: dict) -> tuple[float, float | None]:
     """The angle to compute next and the converged angle it starts from (None: uniform flow).
 
@@ -209,9 +229,10 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
     nothing: it returns the cached points of the requested angles and logs the state of each
     (done, not converged, in progress at a checkpoint, not computed).
 
-    With ``case.warm_start`` each new angle starts from the nearest converged one, cached or
-    computed in this run (:func:`_next_angle`): from nothing the sweep goes out from 0 deg,
-    and an extended polar goes on from the points it has.
+    With ``case.warm_start`` each new angle starts from the nearest converged one, cached
+    (asked for or not: :func:`_unasked_starts`) or computed in this run
+    (:func:`_next_angle`): from nothing the sweep goes out from 0 deg, and an extended polar
+    goes on from the points it has.
 
     ``start_dir``: another polar's directory (the same glider on a coarser mesh, say): the
     angles whose converged flow it holds are computed first, each from that flow
@@ -269,6 +290,8 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         start = _start_path(path)
         if case.warm_start and comm.bcast(start.exists() if comm.rank == 0 else None, root=0):
             starts[alpha] = start
+    if case.warm_start and pending and not force:
+        starts.update(_unasked_starts(out, angles, digest, key, comm))
     partial = {} if force else _checkpoints(out, pending, checkpoint_key, comm)
     if not compute:
         for alpha in pending:
