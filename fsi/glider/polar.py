@@ -290,8 +290,6 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
         start = _start_path(path)
         if case.warm_start and comm.bcast(start.exists() if comm.rank == 0 else None, root=0):
             starts[alpha] = start
-    if case.warm_start and pending and not force:
-        starts.update(_unasked_starts(out, angles, digest, key, comm))
     partial = {} if force else _checkpoints(out, pending, checkpoint_key, comm)
     if not compute:
         for alpha in pending:
@@ -301,6 +299,8 @@ def run_glider_polar(case: GliderCase, out, glider: GliderGeometry | None = None
                      f"{at.wall_time_s:.0f} s" + (f" (in the restart from "
                      f"{at.restarts.split('|')[-1]})" if at.restarts else ""))
         pending = []
+    if case.warm_start and pending and not force:  # only a run that computes reads them
+        starts.update(_unasked_starts(out, angles, digest, key, comm))
     seeds = _seeds(start_dir, pending, comm) if start_dir is not None else {}
     for i in range(1, len(pending) + 1):
         first = [a for a in pending if a in partial] or [a for a in pending if a in seeds]
