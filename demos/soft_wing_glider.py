@@ -20,6 +20,11 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
   (``fsi.glider.polar.fit_summary``); ``lift_fit.png``: the zero-lift angle, CM_pitch at 0
   and the aerodynamic centre against inflation, one curve per speed; ``max_efficiency.md``
   ends with the list of the points that did not converge (left out of maxima and lines);
+* ``drag_sensitivity.csv`` (and a table in ``max_efficiency.md``), ``gain_added_drag.png``:
+  the maxima and gains with the same drag Delta C_D added to every point (``--added-drag``;
+  at 0.26 m/s also the Delta C_D that gives the rigid glider the paper's L/D 6.36 at 8 deg):
+  does a drag level like the paper's explain its larger gain?
+  (``fsi.glider.softwing.gain_with_added_drag``);
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
   with several speeds also ``efficiency_speeds.png``, one panel per speed;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
@@ -45,16 +50,21 @@ from pathlib import Path
 from mpi4py import MPI
 
 from fsi.cli import _join_negative_values
+from fsi.data import paper
 from fsi.errors import ParameterError
 from fsi.fluid.polar import parse_aoa
 from fsi.glider.polar import fit_summary
 from fsi.glider.softwing import (
+    ADDED_DRAG,
     ROLL_KEYS,
     SoftGliderRun,
+    added_drag_to_match,
     check_inflation,
+    gain_with_added_drag,
     max_efficiency,
     plot_by_inflation,
     plot_by_speed,
+    plot_gain_with_added_drag,
     plot_lift_fit,
     roll_point,
     soft_polar,
@@ -79,6 +89,9 @@ def main(argv=None) -> int:
     ap.add_argument("--aoa", default="-8:8:2", help="angles [deg]")
     ap.add_argument("--roll", default="", help="differential inflations [mL] for the roll "
                     "moment at alpha 0 (paper: 30,60,90,120); empty: none")
+    ap.add_argument("--added-drag", default=",".join(f"{d:g}" for d in ADDED_DRAG),
+                    help="uniform drag increments Delta C_D, each in [0, 0.5], for the gain's "
+                    "sensitivity to the drag level (drag_sensitivity.csv)")
     ap.add_argument("--preset", default="coarse")
     ap.add_argument("--model", default="sst", help="sst (default) or laminar")
     ap.add_argument("--cfl-max", type=float, default=100.0, help="pseudo-time CFL cap")
@@ -103,6 +116,10 @@ def main(argv=None) -> int:
         volumes = _floats(args.inflation, "--inflation")
         aoa = _floats(args.aoa, "--aoa")
         rolls = _floats(args.roll, "--roll") if args.roll else []
+        added = _floats(args.added_drag, "--added-drag")
+        for d in added:
+            if not 0.0 <= d <= 0.5:
+                raise ParameterError("--added-drag", d, "[0, 0.5] (a drag coefficient)")
         for v in volumes:
             check_inflation(v, "--inflation")
             if v < 0:
@@ -156,12 +173,29 @@ def main(argv=None) -> int:
     fcols = ["speed_m_s", "inflation_mL", "points_converged", "CL_slope_per_deg", "CL_R2",
              "alpha_L0_deg", "CM_0", "CM_slope_per_deg", "x_ac_aft_of_ref_c", "CD_mean"]
     write_csv(out / "lift_fit.csv", fcols, [[f[k] for k in fcols] for f in fits], comm)
+    # how the gain depends on the drag's level: the same Delta C_D added to every point, and
+    # the one that gives the rigid glider the paper's L/D at its best angle, 0.26 m/s
+    ref = paper()["glider"]
+    eff = ref["efficiency_0p26"]
+    u_ref = ref["scaled_up"]["speed_m_s"]
+    matched = {}
+    if u_ref in speeds:
+        d = added_drag_to_match(rows, u_ref, float(eff["rigid_alpha_deg"]), eff["rigid_max_eta"])
+        if d >= 0:  # NaN (no converged rigid point there) fails too
+            matched[u_ref] = d
+    added = sorted(set(added) | set(matched.values()))
+    sens = gain_with_added_drag(rows, added) if added else []
+    scols = ["speed_m_s", "added_CD", "inflation_mL", "eta_max", "alpha_deg",
+             "gain_best_percent", "bracketed", "eta_peak", "alpha_peak_deg", "gain_percent"]
+    write_csv(out / "drag_sensitivity.csv", scols, [[r[k] for k in scols] for r in sens], comm)
     # the rigid (0 mL) glider is up-down symmetric: its lift must be antisymmetric in alpha
     rigid = {f["speed_m_s"]: {k: f[k] for k in ("CL_antisymmetry", "CL_antisymmetry_alpha_deg")}
              for f in fits if f["inflation_mL"] == 0 and "CL_antisymmetry" in f}
     write_json(out / "soft_wing_glider.json", {"rows": rows, "max_efficiency": top,
                                                "lift_fit": fits, "rigid_antisymmetry": rigid,
-                                               "roll": roll_rows}, comm)
+                                               "roll": roll_rows, "drag_sensitivity": sens,
+                                               "added_CD_matching_paper_rigid": matched},
+               comm)
     if comm.rank == 0:
         def pct(x):
             return "-" if x != x else f"{x:+.1f} %"
@@ -190,6 +224,33 @@ def main(argv=None) -> int:
                   f"{num(f['alpha_L0_deg'], '+.2f')} | "
                   f"{f['CM_0']:+.4f} | {f['CM_slope_per_deg']:+.5f} | "
                   f"{num(f['x_ac_aft_of_ref_c'], '+.3f')} | {f['CD_mean']:.4f} |" for f in fits]
+        if sens:
+            infl = sorted({r["inflation_mL"] for r in sens} - {0.0})
+            lines += ["\nGain with the same drag added to every point, L/D = C_L / (C_D + "
+                      "Delta C_D): the best point's L/D over the rigid's best (its angle), and "
+                      "in brackets the gain of the parabola peaks where both are bracketed "
+                      "(`drag_sensitivity.csv`):\n",
+                      "| U [m/s] | Delta C_D | rigid best L/D | "
+                      + " | ".join(f"{v:g} mL" for v in infl) + " |",
+                      "|---|---|---|" + "---|" * len(infl)]
+            for u in speeds:
+                for d in added:
+                    at = {r["inflation_mL"]: r for r in sens
+                          if r["speed_m_s"] == u and r["added_CD"] == d}
+                    r0 = at.get(0.0)
+
+                    def cell(t):
+                        text = f"{pct(t['gain_best_percent'])} at {t['alpha_deg']:g}"
+                        peaks = t["gain_percent"]
+                        return text if peaks != peaks else f"{text} ({pct(peaks)})"
+
+                    cells = [cell(at[v]) if v in at else "-" for v in infl]
+                    lines.append(f"| {u:g} | {d:.4f} | "
+                                 + (f"{r0['eta_max']:.2f} at {r0['alpha_deg']:g}" if r0
+                                    else "-") + " | " + " | ".join(cells) + " |")
+            lines += [f"\nDelta C_D = {d:.4f} gives the rigid glider at {u:g} m/s the paper's "
+                      f"L/D {eff['rigid_max_eta']} at {eff['rigid_alpha_deg']} deg (paper: "
+                      f"{eff['gain_percent']:+.2f} % at 15 mL)" for u, d in matched.items()]
         unconverged = [r for r in rows if not r["converged"]]
         if unconverged:
             lines += [f"\nNot converged, so left out of the maxima and the lines above "
@@ -213,6 +274,10 @@ def main(argv=None) -> int:
                           "soft-wing glider: L/D at each speed")
         if fits:
             plot_lift_fit(out / "lift_fit.png", fits)
+        if sens:
+            plot_gain_with_added_drag(
+                out / "gain_added_drag.png", sens, eff["gain_percent"], matched,
+                f"rigid L/D at {eff['rigid_alpha_deg']} deg = paper's {eff['rigid_max_eta']}")
         if roll_rows:
             from fsi.plotting import plot_curves
 

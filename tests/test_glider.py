@@ -439,6 +439,7 @@ def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
     assert {p.parts[0] for p in new} <= {"efficiency.csv", "max_efficiency.csv",
                                          "max_efficiency.md", "soft_wing_glider.json",
                                          "lift_fit.csv", "lift_fit.png",
+                                         "drag_sensitivity.csv", "gain_added_drag.png",
                                          "efficiency_U0.26.png", "pitch_U0.26.png"}, new
     summary = json.loads((tmp_path / "soft_wing_glider.json").read_text())
     rows = summary["rows"]
@@ -506,7 +507,8 @@ def test_roll_points_are_cached_like_polar_points(tmp_path):
 
 
 @pytest.mark.parametrize("args", [["--inflation", "150"], ["--roll", "-130"],
-                                  ["--speed", "9"], ["--preset", "huge"]])
+                                  ["--speed", "9"], ["--preset", "huge"],
+                                  ["--added-drag", "0,-0.01"]])
 def test_soft_glider_demo_bad_input_exit_2(tmp_path, args):
     r = subprocess.run([sys.executable, "demos/soft_wing_glider.py", "--out", str(tmp_path),
                         *args], capture_output=True, text=True)
@@ -897,6 +899,50 @@ def test_max_efficiency_gain_only_between_bracketed_maxima():
     # a rigid maximum at the end of the range: no gain of maxima for anyone
     rigid_edge = [_row(0.0, a, eta(a, 12.0, 6.36)) for a in angles] + rows[5:10]
     assert all(math.isnan(t["gain_percent"]) for t in max_efficiency(rigid_edge))
+
+
+def test_added_drag_moves_the_maxima_as_the_drag_polar_says():
+    """Rigid C_L = a alpha and cambered C_L = a (alpha + 2) with C_D = C_D0 + k alpha^2:
+    with Delta C_D added, L/D peaks where C_D0 + Delta C_D + k alpha^2 = 2 k alpha (alpha +
+    alpha_0) at a / (2 k alpha) (rigid: alpha* = sqrt((C_D0 + Delta C_D) / k)); the parabola
+    peaks through 1-deg points and their gain are those of the closed form to 0.5 %, the
+    maximum moves to larger angles as the drag grows, and the Delta C_D that gives the rigid
+    glider L/D 6.36 at 8 deg does."""
+    from fsi.glider.softwing import added_drag_to_match, gain_with_added_drag, max_efficiency
+
+    a, k, cd0 = 0.06, 0.03 / 36, 0.03  # rigid: peak at 6 deg, L/D 6.0
+
+    def row(v, alpha, shift):
+        cl, cd = a * (alpha + shift), cd0 + k * alpha**2
+        return {**_row(v, alpha, cl / cd), "CL": cl, "CD": cd}
+
+    rows = [row(v, float(al), s) for v, s in ((0.0, 0.0), (15.0, 2.0)) for al in range(-8, 15)]
+
+    def exact(shift, d):  # (alpha*, eta*) of C_L / (C_D + d)
+        al = -shift + math.sqrt(shift**2 + (cd0 + d) / k)
+        return al, a / (2 * k * al)
+
+    sens = gain_with_added_drag(rows, [0.0, 0.01, 0.025])
+    assert [{k: t[k] for k in t if k != "added_CD" and k != "gain_best_percent"}
+            for t in sens if t["added_CD"] == 0.0] == max_efficiency(rows)
+    peaks = []
+    for d in (0.0, 0.01, 0.025):
+        top = {t["inflation_mL"]: t for t in sens if t["added_CD"] == d}
+        peaks.append(top[0.0]["alpha_peak_deg"])
+        for v, shift in ((0.0, 0.0), (15.0, 2.0)):
+            al, e = exact(shift, d)
+            assert top[v]["bracketed"]
+            assert top[v]["alpha_peak_deg"] == pytest.approx(al, abs=0.1)
+            assert top[v]["eta_peak"] == pytest.approx(e, rel=5e-3)
+        gain = 100 * (exact(2.0, d)[1] / exact(0.0, d)[1] - 1)
+        assert top[15.0]["gain_percent"] == pytest.approx(gain, abs=0.5)
+        assert top[15.0]["gain_best_percent"] == pytest.approx(
+            100 * (top[15.0]["eta_max"] / top[0.0]["eta_max"] - 1))
+    assert peaks[0] < peaks[1] < peaks[2]
+    d = added_drag_to_match(rows, 0.26, 8.0, 6.36)
+    (r8,) = [r for r in rows if r["inflation_mL"] == 0.0 and r["alpha_deg"] == 8.0]
+    assert r8["CL"] / (r8["CD"] + d) == pytest.approx(6.36, rel=1e-12)
+    assert math.isnan(added_drag_to_match(rows, 0.35, 8.0, 6.36))
 
 
 @pytest.mark.slow

@@ -250,3 +250,34 @@ def test_report_shows_no_two_way_state_for_a_coupling_that_did_not_converge(tmp_
     assert "| 8 | 90 | 0.6496 | - | 0.08541 | - | -14.90 | - | 1 | no |" in text
     assert "None" not in text
     assert "median 3, max 3 over 1 points" in text  # the converged point only
+
+
+def test_report_gives_the_gain_at_the_papers_drag_level(tmp_path):
+    """The soft-glider section says which uniform Delta C_D gives the rigid glider the paper's
+    L/D 6.36 at 8 deg, and the best points' gains with it. Polars C_L = 0.06 (alpha + s),
+    C_D = 0.02 + k alpha^2 (rigid peak L/D 9.0 at 6 deg): Delta C_D = 0.48 / 6.36 - C_D(8);
+    the 15 mL gain is that of the best 1-deg points with it."""
+    from fsi.study.paper import PaperStudy
+    from fsi.study.pipeline import Outcome
+    from fsi.study.report import write_report
+
+    k = 0.02 / 36
+
+    def row(v, alpha, s, d=0.0):
+        cl, cd = 0.06 * (alpha + s), 0.02 + k * alpha**2
+        return {"speed_m_s": 0.26, "inflation_mL": v, "alpha_deg": alpha, "CL": cl, "CD": cd,
+                "CM_pitch": 0.0, "eta": cl / (cd + d), "converged": True}
+
+    angles = [float(a) for a in range(-8, 11)]
+    rows = [row(v, a, s) for v, s in ((0.0, 0.0), (15.0, 1.0)) for a in angles]
+    soft = Outcome("soft/U0.26", "soft", "done", summary={"rows": rows})
+    md, _ = write_report(tmp_path, [soft], PaperStudy(preset="tiny"), "fsi study paper", 1.0)
+    d = 0.48 / 6.36 - (0.02 + 64 * k)
+    best = {v: max((row(v, a, s, d) for a in angles), key=lambda r: r["eta"])
+            for v, s in ((0.0, 0.0), (15.0, 1.0))}
+    gain = 100 * (best[15.0]["eta"] / best[0.0]["eta"] - 1)
+    assert best[0.0]["alpha_deg"] == 8.0  # the higher drag moves the rigid maximum up from 6
+    text = md.read_text()
+    assert (f"With C_D raised by {d:.4f} at every point, the rigid glider's L/D at 8 deg is "
+            f"the paper's 6.36; its best point is then {best[0.0]['eta']:.2f} at 8 deg") in text
+    assert (f"15 mL {gain:+.1f} % (best point at {best[15.0]['alpha_deg']:g} deg)") in text

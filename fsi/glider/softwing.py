@@ -267,6 +267,51 @@ def max_efficiency(rows: list[dict]) -> list[dict]:
     return out
 
 
+ADDED_DRAG = (0.0, 0.005, 0.010, 0.015, 0.020, 0.030)
+"""Uniform drag increments Delta C_D of :func:`gain_with_added_drag` (the demo's default)."""
+
+
+def gain_with_added_drag(rows: list[dict], added_CD) -> list[dict]:
+    """The gain of maximum L/D when every point's drag is higher by the same Delta C_D.
+
+    Each converged point's efficiency becomes
+
+        eta(alpha; Delta C_D) = C_L(alpha) / (C_D(alpha) + Delta C_D),
+
+    a drag error that depends on neither the angle nor the inflation (a friction or pressure
+    drag read too high everywhere, as the paper's was by 0.015 on average on the validation
+    glider), and the maxima and gains are those of :func:`max_efficiency` with it. Per speed,
+    Delta C_D and inflation: its keys (``added_CD`` too), and ``gain_best_percent``, the ratio
+    of the best points' L/D to the rigid's, which exists also where a best point sits at the
+    end of the range (as the rigid's does once the drag is high): that point only bounds its
+    maximum from below, so with the inflated maximum inside the range and the rigid's at the
+    end the true gain is at most ``gain_best_percent``.
+    """
+    out = []
+    for d in added_CD:
+        shifted = [{**r, "eta": r["CL"] / (r["CD"] + d)} for r in rows]
+        top = max_efficiency(shifted)
+        rigid = {t["speed_m_s"]: t["eta_max"] for t in top if t["inflation_mL"] == 0}
+        for t in top:
+            eta0 = rigid.get(t["speed_m_s"], float("nan"))
+            out.append({"added_CD": float(d), **t, "gain_best_percent":
+                        100 * (t["eta_max"] / eta0 - 1) if eta0 > 0 else float("nan")})
+    return out
+
+
+def added_drag_to_match(rows: list[dict], speed_m_s: float, alpha_deg: float,
+                        eta: float) -> float:
+    """The Delta C_D that gives the rigid (0 mL) glider the L/D ``eta`` at ``alpha_deg``.
+
+    C_L / eta - C_D of that speed's converged rigid point there; NaN if there is none.
+    """
+    for r in rows:
+        if (r["speed_m_s"] == speed_m_s and r["inflation_mL"] == 0 and r["converged"]
+                and r["alpha_deg"] == alpha_deg):
+            return r["CL"] / eta - r["CD"]
+    return float("nan")
+
+
 def _curves_by_inflation(ax, rows: list[dict], key: str) -> None:
     for v in sorted({r["inflation_mL"] for r in rows}):
         pts = sorted((r for r in rows if r["inflation_mL"] == v and r["converged"]),
@@ -309,6 +354,45 @@ def plot_by_speed(path, rows: list[dict], key: str, ylabel: str, title: str) -> 
         ax.set_title(f"U = {u:.2f} m/s", fontsize=9)
     axes[0][0].set_ylabel(ylabel)
     fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_gain_with_added_drag(path, sens: list[dict], paper_gain_percent: float,
+                              matched: dict, matched_label: str = "") -> None:
+    """The best points' gain over the rigid's against Delta C_D (rank 0).
+
+    One panel per speed, one curve per inflation; ``sens`` is :func:`gain_with_added_drag`'s,
+    ``matched`` maps a speed to a Delta C_D drawn there as a vertical line labelled
+    ``matched_label``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    speeds = sorted({r["speed_m_s"] for r in sens})
+    fig, axes = plt.subplots(1, len(speeds), figsize=(3.6 * len(speeds) + 2.2, 3.8),
+                             sharey=True, squeeze=False)
+    for ax, u in zip(axes[0], speeds, strict=True):
+        at = [r for r in sens if r["speed_m_s"] == u]
+        for v in sorted({r["inflation_mL"] for r in at} - {0.0}):
+            pts = sorted((r for r in at if r["inflation_mL"] == v), key=lambda r: r["added_CD"])
+            ax.plot([r["added_CD"] for r in pts], [r["gain_best_percent"] for r in pts],
+                    "o-", ms=4, label=f"{v:g} mL")
+        ax.axhline(paper_gain_percent, color="grey", ls="--",
+                   label=f"paper, 15 mL: {paper_gain_percent:+.2f} %")
+        ax.axhline(0.0, color="k", lw=0.6)
+        if u in matched:
+            ax.axvline(matched[u], color="grey", ls=":", label=matched_label)
+        ax.set_xlabel("drag added to every point, Delta C_D")
+        ax.set_title(f"U = {u:.2f} m/s", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("best L/D over the rigid's [%]")
+    axes[0][-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    fig.suptitle("soft-wing glider: gain of the maximum L/D with a uniform drag error",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

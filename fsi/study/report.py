@@ -384,7 +384,12 @@ def _glider_section(blocks, outcomes, paper, root: Path, figs: Path) -> None:
 
 
 def _soft_section(blocks, outcomes, paper, figs: Path) -> None:
-    from fsi.glider.softwing import max_efficiency, plot_by_inflation
+    from fsi.glider.softwing import (
+        added_drag_to_match,
+        gain_with_added_drag,
+        max_efficiency,
+        plot_by_inflation,
+    )
 
     soft = _stage(blocks, outcomes, "soft", "4. Soft-wing glider: efficiency and pitch "
                   "(paper Fig. 9, Fig. 8 left)")
@@ -436,6 +441,19 @@ def _soft_section(blocks, outcomes, paper, figs: Path) -> None:
                    f"({eff['soft_15mL_max_eta']} at {eff['soft_15mL_alpha_deg']} deg against "
                    f"{eff['rigid_max_eta']} at {eff['rigid_alpha_deg']} deg). The gain at the "
                    "rigid polar's best angle compares the two wings at one angle of attack."))
+    # would the paper's higher drag explain its larger gain? The same Delta C_D on every point
+    d = added_drag_to_match(rows, speed, float(eff["rigid_alpha_deg"]), eff["rigid_max_eta"])
+    if speed == paper["glider"]["scaled_up"]["speed_m_s"] and d >= 0:
+        shifted = {t["inflation_mL"]: t for t in gain_with_added_drag(rows, [d])}
+        cells = [f"{v:g} mL {t['gain_best_percent']:+.1f} % (best point at "
+                 f"{t['alpha_deg']:g} deg)" for v, t in sorted(shifted.items()) if v != 0]
+        blocks.append(("p", f"With C_D raised by {d:.4f} at every point, the rigid glider's "
+                       f"L/D at {eff['rigid_alpha_deg']} deg is the paper's "
+                       f"{eff['rigid_max_eta']}; its best point is then "
+                       f"{shifted[0.0]['eta_max']:.2f} at {shifted[0.0]['alpha_deg']:g} deg, "
+                       "and the best points' gains over it are " + ", ".join(cells)
+                       + " (demos/soft_wing_glider.py writes the same for a range of Delta "
+                       "C_D: drag_sensitivity.csv)."))
     plot_by_inflation(figs / "soft_efficiency.png", rows, "eta", "CL/CD",
                       f"soft-wing glider, U = {speed:.2f} m/s")
     plot_by_inflation(figs / "soft_pitch.png", rows, "CM_pitch", "CM pitch (nose-up +)",
