@@ -16,7 +16,8 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
   the rigid (0 mL) wing (``fsi.glider.softwing.max_efficiency``);
 * ``lift_fit.csv`` (and a table in ``max_efficiency.md``): straight lines through each polar's
   converged points: lift slope and R^2, zero-lift angle, CM_pitch at 0 and its slope, the
-  aerodynamic centre aft of the moment reference point and the mean CD
+  aerodynamic centre aft of the moment reference point, the mean CD, and the parabolic drag
+  polar C_D(C_L) with its maximum L/D
   (``fsi.glider.polar.fit_summary``); ``lift_fit.png``: the zero-lift angle, CM_pitch at 0
   and the aerodynamic centre against inflation, one curve per speed; ``max_efficiency.md``
   ends with the list of the points that did not converge (left out of maxima and lines);
@@ -171,8 +172,12 @@ def main(argv=None) -> int:
             if "CL_slope_per_deg" in fit:
                 fits.append({"speed_m_s": s, "inflation_mL": v, **fit})
     fcols = ["speed_m_s", "inflation_mL", "points_converged", "CL_slope_per_deg", "CL_R2",
-             "alpha_L0_deg", "CM_0", "CM_slope_per_deg", "x_ac_aft_of_ref_c", "CD_mean"]
-    write_csv(out / "lift_fit.csv", fcols, [[f[k] for k in fcols] for f in fits], comm)
+             "alpha_L0_deg", "CM_0", "CM_slope_per_deg", "x_ac_aft_of_ref_c", "CD_mean",
+             "CD_min", "CL_at_CD_min", "CD_k", "CD_polar_rms", "eta_max_polar",
+             "CL_at_eta_max_polar"]
+    # (a polar of two points has no drag polar: NaN there)
+    write_csv(out / "lift_fit.csv", fcols,
+              [[f.get(k, float("nan")) for k in fcols] for f in fits], comm)
     # how the gain depends on the drag's level: the same Delta C_D added to every point, and
     # the one that gives the rigid glider the paper's L/D at its best angle, 0.26 m/s
     ref = paper()["glider"]
@@ -224,6 +229,17 @@ def main(argv=None) -> int:
                   f"{num(f['alpha_L0_deg'], '+.2f')} | "
                   f"{f['CM_0']:+.4f} | {f['CM_slope_per_deg']:+.5f} | "
                   f"{num(f['x_ac_aft_of_ref_c'], '+.3f')} | {f['CD_mean']:.4f} |" for f in fits]
+        polars = [f for f in fits if "CD_k" in f]
+        if polars:
+            lines += ["\nParabolic drag polars C_D = C_D,min + k (C_L - C_L,m)^2 through the "
+                      "converged points, and their maximum L/D (tangent from the origin):\n",
+                      "| U [m/s] | inflation [mL] | C_D,min | C_L,m | k | rms | max L/D of "
+                      "the polar | at C_L |", "|---|---|---|---|---|---|---|---|"]
+            lines += [f"| {f['speed_m_s']:g} | {f['inflation_mL']:g} | "
+                      f"{num(f['CD_min'], '.4f')} | {num(f['CL_at_CD_min'], '+.3f')} | "
+                      f"{f['CD_k']:.4f} | {f['CD_polar_rms']:.1e} | "
+                      f"{num(f['eta_max_polar'], '.2f')} | "
+                      f"{num(f['CL_at_eta_max_polar'], '.3f')} |" for f in polars]
         if sens:
             infl = sorted({r["inflation_mL"] for r in sens} - {0.0})
             lines += ["\nGain with the same drag added to every point, L/D = C_L / (C_D + "

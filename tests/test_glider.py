@@ -875,6 +875,35 @@ def test_fit_summary_zero_lift_angle_and_aerodynamic_centre():
     assert math.isnan(fit_summary(rows[2:])["alpha_L0_deg"])
 
 
+def test_fit_summary_drag_polar_and_its_maximum_efficiency():
+    """C_D = 0.03 + 0.1 (C_L - 0.05)^2 is recovered from five angles, whatever the lift line
+    (C_L = 0.06 (a + 2) or 0.06 (a - 3): camber that shifts it in alpha), and its maximum
+    L/D is the largest C_L / C_D over a fine C_L grid, 1 / (2 sqrt(k C_D,0) - 2 k C_L,m)."""
+    from fsi.glider.polar import fit_summary
+
+    def polar(shift):
+        out = []
+        for a in (-8.0, -4.0, 0.0, 4.0, 8.0):
+            cl = 0.06 * (a + shift)
+            cd = 0.03 + 0.1 * (cl - 0.05) ** 2
+            out.append({"alpha_deg": a, "CL": cl, "CD": cd, "CM_pitch": 0.0, "eta": cl / cd,
+                        "converged": True})
+        return out
+
+    grid = np.linspace(0.0, 2.0, 2_000_001)
+    best = np.max(grid / (0.03 + 0.1 * (grid - 0.05) ** 2))
+    for shift in (2.0, -3.0):
+        fit = fit_summary(polar(shift))
+        assert fit["CD_min"] == pytest.approx(0.03, abs=1e-12)
+        assert fit["CL_at_CD_min"] == pytest.approx(0.05, abs=1e-10)
+        assert fit["CD_k"] == pytest.approx(0.1, abs=1e-10) and fit["CD_polar_rms"] < 1e-12
+        assert fit["eta_max_polar"] == pytest.approx(best, rel=1e-9)
+        assert fit["CL_at_eta_max_polar"] == pytest.approx(math.sqrt(0.03 / 0.1 + 0.05**2))
+    assert "CD_k" not in fit_summary(polar(0.0)[:2])
+    flat = [{**r, "CD": 0.05 - 0.01 * r["CL"] ** 2} for r in polar(0.0)]  # k < 0: no minimum
+    assert math.isnan(fit_summary(flat)["eta_max_polar"])
+
+
 def test_max_efficiency_gain_only_between_bracketed_maxima():
     """Peaks from parabolas through converged neighbours; no gain from an end-point maximum."""
     from fsi.glider.softwing import max_efficiency

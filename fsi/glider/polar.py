@@ -405,6 +405,15 @@ def fit_summary(rows: list[dict], symmetric: bool = False) -> dict:
     ``x_ac_aft_of_ref_c`` = :math:`d/c = -C_{M\alpha}/C_{L\alpha}` chords aft of it
     (negative: ahead of it; NaN for a flat lift line).
 
+    With three or more converged points also the parabolic drag polar, least squares in C_L:
+    :math:`C_D = C_{D,min} + k\,(C_L - C_{L,m})^2` (``CD_min``, ``CL_at_CD_min``, ``CD_k``,
+    the rms of its residuals ``CD_polar_rms``). Its maximum L/D, where the line from the origin
+    touches it, is :math:`1 / (2\sqrt{k\,C_{D,0}} - 2 k C_{L,m})` at :math:`C_L =
+    \sqrt{C_{D,0}/k}`, with :math:`C_{D,0} = C_{D,min} + k C_{L,m}^2` the drag at zero lift
+    (``eta_max_polar``, ``CL_at_eta_max_polar``; NaN unless k > 0 and C_{D,0} > 0). It does not
+    depend on where in alpha the lift is: camber that only shifts the lift line leaves it as
+    it is, and a drag added to every point changes it the same way for every such polar.
+
     Where converged angles come in +-a pairs also the antisymmetry of a symmetric glider's
     lift: ``CL_antisymmetry`` = max |CL(a) + CL(-a)| / |CL(a_top)| over the pairs, a_top the
     largest paired angle (the acceptance asks for under 2 %).
@@ -439,12 +448,29 @@ def fit_summary(rows: list[dict], symmetric: bool = False) -> dict:
         cross = [a[i] - cl[i] * (a[i + 1] - a[i]) / (cl[i + 1] - cl[i])
                  for i in range(len(a) - 1) if cl[i] * cl[i + 1] <= 0 and cl[i] != cl[i + 1]]
         out["alpha_L0_deg"] = float(min(cross, key=abs)) if cross else math.nan
+    if len(ok) >= 3:
+        out |= _drag_polar(np.array([r["CL"] for r in ok]), np.array([r["CD"] for r in ok]))
     if symmetric and ok:
         out |= _mirrored_drag(ok)
     if ok:
         best = max(ok, key=lambda r: r["eta"])
         out |= {"CD_mean": float(np.mean([r["CD"] for r in ok])), "eta_max": best["eta"],
                 "eta_max_alpha_deg": best["alpha_deg"]}
+    return out
+
+
+def _drag_polar(cl: np.ndarray, cd: np.ndarray) -> dict:
+    """The parabolic drag polar of :func:`fit_summary` and its maximum L/D."""
+    k, c1, c0 = np.polyfit(cl, cd, 2)  # C_D = c0 + c1 C_L + k C_L^2
+    nan = math.nan
+    out = {"CD_k": float(k), "CD_polar_rms": float(np.sqrt(np.mean((cd - np.polyval(
+        [k, c1, c0], cl)) ** 2))), "CD_min": nan, "CL_at_CD_min": nan, "eta_max_polar": nan,
+        "CL_at_eta_max_polar": nan}
+    if k > 0:
+        out |= {"CL_at_CD_min": float(-c1 / (2 * k)), "CD_min": float(c0 - c1**2 / (4 * k))}
+        if c0 > 0:
+            out |= {"eta_max_polar": float(1 / (2 * math.sqrt(k * c0) + c1)),
+                    "CL_at_eta_max_polar": float(math.sqrt(c0 / k))}
     return out
 
 
