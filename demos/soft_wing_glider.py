@@ -151,6 +151,13 @@ def main(argv=None) -> int:
         sys.stderr.write(f"soft_wing_glider: {missing} of the points asked for are not done "
                          f"yet; the summary has the other {len(rows) + len(roll_rows)}\n")
     speeds = [s for s in speeds if any(r["speed_m_s"] == s for r in rows)]
+    _summarise(out, rows, roll_rows, speeds, volumes, added, comm)
+    return 0 if not missing and all(r["converged"] for r in rows + roll_rows) else 3
+
+
+def _summarise(out: Path, rows: list[dict], roll_rows: list[dict], speeds: list[float],
+               volumes: list[float], added: list[float], comm) -> None:
+    """The tables (CSV, JSON, ``max_efficiency.md``) and figures of the points done."""
     top = max_efficiency(rows)
     cols = ["speed_m_s", "inflation_mL", "alpha_deg", "CL", "CD", "CM_pitch", "eta",
             "converged"]
@@ -164,7 +171,7 @@ def main(argv=None) -> int:
         write_csv(out / "roll.csv", rcols,
                   [[r.get(k, float("nan")) for k in rcols] for r in roll_rows], comm)
     # straight lines through each polar's converged points: lift slope, zero-lift angle,
-    # pitching-moment slope and the aerodynamic centre (fsi.glider.polar.fit_summary)
+    # pitching-moment slope, the aerodynamic centre and the drag polar (fit_summary)
     fits = []
     for s in speeds:
         for v in volumes:
@@ -201,107 +208,132 @@ def main(argv=None) -> int:
                                                "roll": roll_rows, "drag_sensitivity": sens,
                                                "added_CD_matching_paper_rigid": matched},
                comm)
-    if comm.rank == 0:
-        def pct(x):
-            return "-" if x != x else f"{x:+.1f} %"
+    if comm.rank != 0:
+        return
+    lines = (_efficiency_table(top, rigid) + _lines_table(fits) + _polar_table(fits)
+             + _drag_table(sens, speeds, added, matched, eff))
+    unconverged = [r for r in rows if not r["converged"]]
+    if unconverged:
+        lines += [f"\nNot converged, so left out of the maxima and the lines above "
+                  f"(`--retry` computes them again): {len(unconverged)}\n"]
+        lines += [f"- {r['speed_m_s']:g} m/s, {r['inflation_mL']:g} mL, "
+                  f"{r['alpha_deg']:+g} deg ("
+                  + (f"{r['iterations']} pseudo steps)" if r["iterations"] >= 0
+                     else "diverged)") for r in unconverged]
+        sys.stderr.write(f"soft_wing_glider: {len(unconverged)} of the points done did not "
+                         f"converge (listed in {out / 'max_efficiency.md'})\n")
+    (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    for s in speeds:
+        at = [r for r in rows if r["speed_m_s"] == s]
+        plot_by_inflation(out / f"efficiency_U{s:g}.png", at, "eta", "CL/CD",
+                          f"soft-wing glider, U = {s:g} m/s")
+        plot_by_inflation(out / f"pitch_U{s:g}.png", at, "CM_pitch",
+                          "CM pitch (nose-up +)", f"soft-wing glider, U = {s:g} m/s")
+    if len(speeds) > 1:
+        plot_by_speed(out / "efficiency_speeds.png", rows, "eta", "CL/CD",
+                      "soft-wing glider: L/D at each speed")
+    if fits:
+        plot_lift_fit(out / "lift_fit.png", fits)
+    if sens:
+        plot_gain_with_added_drag(
+            out / "gain_added_drag.png", sens, eff["gain_percent"], matched,
+            f"rigid L/D at {eff['rigid_alpha_deg']} deg = paper's {eff['rigid_max_eta']}")
+    if roll_rows:
+        from fsi.plotting import plot_curves
 
-        def num(x, spec):
-            return "-" if x != x else format(x, spec)
+        plot_curves(out / "roll.png", [r["delta_inflation_mL"] for r in roll_rows],
+                    [{"y": [r["CM_roll"] for r in roll_rows], "ylabel": "CM roll"}],
+                    "differential inflation +V right / -V left [mL]",
+                    title="roll moment at alpha = 0")
 
-        lines = ["| U [m/s] | inflation [mL] | best L/D | at alpha [deg] | peak L/D (parabola) "
-                 "| at alpha [deg] | gain of peaks | gain at rigid's best alpha |",
-                 "|---|---|---|---|---|---|---|---|"]
-        lines += [f"| {r['speed_m_s']:g} | {r['inflation_mL']:g} | {r['eta_max']:.2f} | "
-                  f"{r['alpha_deg']:g} | "
-                  + (f"{r['eta_peak']:.2f} | {r['alpha_peak_deg']:.1f} | " if r["bracketed"]
-                     else "not bracketed | - | ")
-                  + f"{pct(r['gain_percent'])} | {pct(r['gain_at_rigid_alpha_percent'])} |"
-                  for r in top]
-        lines += [f"\n0 mL at {s:g} m/s: max |CL(a) + CL(-a)| = {100 * f['CL_antisymmetry']:.1f} "
-                  f"% of CL({f['CL_antisymmetry_alpha_deg']:g} deg)" for s, f in rigid.items()]
-        lines += ["\nStraight lines through the converged angles (x_ac: aerodynamic centre aft "
-                  "of the moment reference point, in chords):\n",
-                  "| U [m/s] | inflation [mL] | points | dCL/dalpha [1/deg] | R^2 | zero-lift "
-                  "alpha [deg] | CM line at 0 deg | dCM/dalpha [1/deg] | x_ac [c] | mean CD |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
-        lines += [f"| {f['speed_m_s']:g} | {f['inflation_mL']:g} | {f['points_converged']} | "
-                  f"{f['CL_slope_per_deg']:.4f} | {f['CL_R2']:.4f} | "
-                  f"{num(f['alpha_L0_deg'], '+.2f')} | "
-                  f"{f['CM_0']:+.4f} | {f['CM_slope_per_deg']:+.5f} | "
-                  f"{num(f['x_ac_aft_of_ref_c'], '+.3f')} | {f['CD_mean']:.4f} |" for f in fits]
-        polars = [f for f in fits if "CD_k" in f]
-        if polars:
-            lines += ["\nParabolic drag polars C_D = C_D,min + k (C_L - C_L,m)^2 through the "
-                      "converged points, and their maximum L/D (tangent from the origin):\n",
-                      "| U [m/s] | inflation [mL] | C_D,min | C_L,m | k | rms | max L/D of "
-                      "the polar | at C_L |", "|---|---|---|---|---|---|---|---|"]
-            lines += [f"| {f['speed_m_s']:g} | {f['inflation_mL']:g} | "
-                      f"{num(f['CD_min'], '.4f')} | {num(f['CL_at_CD_min'], '+.3f')} | "
-                      f"{f['CD_k']:.4f} | {f['CD_polar_rms']:.1e} | "
-                      f"{num(f['eta_max_polar'], '.2f')} | "
-                      f"{num(f['CL_at_eta_max_polar'], '.3f')} |" for f in polars]
-        if sens:
-            infl = sorted({r["inflation_mL"] for r in sens} - {0.0})
-            lines += ["\nGain with the same drag added to every point, L/D = C_L / (C_D + "
-                      "Delta C_D): the best point's L/D over the rigid's best (its angle), and "
-                      "in brackets the gain of the parabola peaks where both are bracketed "
-                      "(`drag_sensitivity.csv`):\n",
-                      "| U [m/s] | Delta C_D | rigid best L/D | "
-                      + " | ".join(f"{v:g} mL" for v in infl) + " |",
-                      "|---|---|---|" + "---|" * len(infl)]
-            for u in speeds:
-                for d in added:
-                    at = {r["inflation_mL"]: r for r in sens
-                          if r["speed_m_s"] == u and r["added_CD"] == d}
-                    r0 = at.get(0.0)
 
-                    def cell(t):
-                        text = f"{pct(t['gain_best_percent'])} at {t['alpha_deg']:g}"
-                        peaks = t["gain_percent"]
-                        return text if peaks != peaks else f"{text} ({pct(peaks)})"
+def _pct(x: float) -> str:
+    return "-" if x != x else f"{x:+.1f} %"
 
-                    cells = [cell(at[v]) if v in at else "-" for v in infl]
-                    lines.append(f"| {u:g} | {d:.4f} | "
-                                 + (f"{r0['eta_max']:.2f} at {r0['alpha_deg']:g}" if r0
-                                    else "-") + " | " + " | ".join(cells) + " |")
-            lines += [f"\nDelta C_D = {d:.4f} gives the rigid glider at {u:g} m/s the paper's "
-                      f"L/D {eff['rigid_max_eta']} at {eff['rigid_alpha_deg']} deg (paper: "
-                      f"{eff['gain_percent']:+.2f} % at 15 mL)" for u, d in matched.items()]
-        unconverged = [r for r in rows if not r["converged"]]
-        if unconverged:
-            lines += [f"\nNot converged, so left out of the maxima and the lines above "
-                      f"(`--retry` computes them again): {len(unconverged)}\n"]
-            lines += [f"- {r['speed_m_s']:g} m/s, {r['inflation_mL']:g} mL, "
-                      f"{r['alpha_deg']:+g} deg ("
-                      + (f"{r['iterations']} pseudo steps)" if r["iterations"] >= 0
-                         else "diverged)") for r in unconverged]
-            sys.stderr.write(f"soft_wing_glider: {len(unconverged)} of the points done did not "
-                             f"converge (listed in {out / 'max_efficiency.md'})\n")
-        (out / "max_efficiency.md").write_text("\n".join(lines) + "\n")
-        print("\n".join(lines))
-        for s in speeds:
-            at = [r for r in rows if r["speed_m_s"] == s]
-            plot_by_inflation(out / f"efficiency_U{s:g}.png", at, "eta", "CL/CD",
-                              f"soft-wing glider, U = {s:g} m/s")
-            plot_by_inflation(out / f"pitch_U{s:g}.png", at, "CM_pitch",
-                              "CM pitch (nose-up +)", f"soft-wing glider, U = {s:g} m/s")
-        if len(speeds) > 1:
-            plot_by_speed(out / "efficiency_speeds.png", rows, "eta", "CL/CD",
-                          "soft-wing glider: L/D at each speed")
-        if fits:
-            plot_lift_fit(out / "lift_fit.png", fits)
-        if sens:
-            plot_gain_with_added_drag(
-                out / "gain_added_drag.png", sens, eff["gain_percent"], matched,
-                f"rigid L/D at {eff['rigid_alpha_deg']} deg = paper's {eff['rigid_max_eta']}")
-        if roll_rows:
-            from fsi.plotting import plot_curves
 
-            plot_curves(out / "roll.png", [r["delta_inflation_mL"] for r in roll_rows],
-                        [{"y": [r["CM_roll"] for r in roll_rows], "ylabel": "CM roll"}],
-                        "differential inflation +V right / -V left [mL]",
-                        title="roll moment at alpha = 0")
-    return 0 if not missing and all(r["converged"] for r in rows + roll_rows) else 3
+def _num(x: float, spec: str) -> str:
+    return "-" if x != x else format(x, spec)
+
+
+def _efficiency_table(top: list[dict], rigid: dict) -> list[str]:
+    """The maxima and gains of ``max_efficiency``, and the rigid glider's antisymmetry."""
+    lines = ["| U [m/s] | inflation [mL] | best L/D | at alpha [deg] | peak L/D (parabola) "
+             "| at alpha [deg] | gain of peaks | gain at rigid's best alpha |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['speed_m_s']:g} | {r['inflation_mL']:g} | {r['eta_max']:.2f} | "
+              f"{r['alpha_deg']:g} | "
+              + (f"{r['eta_peak']:.2f} | {r['alpha_peak_deg']:.1f} | " if r["bracketed"]
+                 else "not bracketed | - | ")
+              + f"{_pct(r['gain_percent'])} | {_pct(r['gain_at_rigid_alpha_percent'])} |"
+              for r in top]
+    lines += [f"\n0 mL at {s:g} m/s: max |CL(a) + CL(-a)| = {100 * f['CL_antisymmetry']:.1f} "
+              f"% of CL({f['CL_antisymmetry_alpha_deg']:g} deg)" for s, f in rigid.items()]
+    return lines
+
+
+def _lines_table(fits: list[dict]) -> list[str]:
+    """The straight lines of ``fit_summary``."""
+    lines = ["\nStraight lines through the converged angles (x_ac: aerodynamic centre aft "
+             "of the moment reference point, in chords):\n",
+             "| U [m/s] | inflation [mL] | points | dCL/dalpha [1/deg] | R^2 | zero-lift "
+             "alpha [deg] | CM line at 0 deg | dCM/dalpha [1/deg] | x_ac [c] | mean CD |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    return lines + [f"| {f['speed_m_s']:g} | {f['inflation_mL']:g} | {f['points_converged']} | "
+                    f"{f['CL_slope_per_deg']:.4f} | {f['CL_R2']:.4f} | "
+                    f"{_num(f['alpha_L0_deg'], '+.2f')} | "
+                    f"{f['CM_0']:+.4f} | {f['CM_slope_per_deg']:+.5f} | "
+                    f"{_num(f['x_ac_aft_of_ref_c'], '+.3f')} | {f['CD_mean']:.4f} |"
+                    for f in fits]
+
+
+def _polar_table(fits: list[dict]) -> list[str]:
+    """The parabolic drag polars of ``fit_summary`` (polars of three points or more)."""
+    polars = [f for f in fits if "CD_k" in f]
+    if not polars:
+        return []
+    lines = ["\nParabolic drag polars C_D = C_D,min + k (C_L - C_L,m)^2 through the "
+             "converged points, and their maximum L/D (tangent from the origin):\n",
+             "| U [m/s] | inflation [mL] | C_D,min | C_L,m | k | rms | max L/D of "
+             "the polar | at C_L |", "|---|---|---|---|---|---|---|---|"]
+    return lines + [f"| {f['speed_m_s']:g} | {f['inflation_mL']:g} | "
+                    f"{_num(f['CD_min'], '.4f')} | {_num(f['CL_at_CD_min'], '+.3f')} | "
+                    f"{f['CD_k']:.4f} | {f['CD_polar_rms']:.1e} | "
+                    f"{_num(f['eta_max_polar'], '.2f')} | "
+                    f"{_num(f['CL_at_eta_max_polar'], '.3f')} |" for f in polars]
+
+
+def _drag_table(sens: list[dict], speeds: list[float], added: list[float], matched: dict,
+                eff: dict) -> list[str]:
+    """The gains of ``gain_with_added_drag``, one row per speed and Delta C_D."""
+    if not sens:
+        return []
+
+    def cell(t):
+        text = f"{_pct(t['gain_best_percent'])} at {t['alpha_deg']:g}"
+        peaks = t["gain_percent"]
+        return text if peaks != peaks else f"{text} ({_pct(peaks)})"
+
+    infl = sorted({r["inflation_mL"] for r in sens} - {0.0})
+    lines = ["\nGain with the same drag added to every point, L/D = C_L / (C_D + "
+             "Delta C_D): the best point's L/D over the rigid's best (its angle), and "
+             "in brackets the gain of the parabola peaks where both are bracketed "
+             "(`drag_sensitivity.csv`):\n",
+             "| U [m/s] | Delta C_D | rigid best L/D | "
+             + " | ".join(f"{v:g} mL" for v in infl) + " |",
+             "|---|---|---|" + "---|" * len(infl)]
+    for u in speeds:
+        for d in added:
+            at = {r["inflation_mL"]: r for r in sens
+                  if r["speed_m_s"] == u and r["added_CD"] == d}
+            r0 = at.get(0.0)
+            cells = [cell(at[v]) if v in at else "-" for v in infl]
+            lines.append(f"| {u:g} | {d:.4f} | "
+                         + (f"{r0['eta_max']:.2f} at {r0['alpha_deg']:g}" if r0 else "-")
+                         + " | " + " | ".join(cells) + " |")
+    return lines + [f"\nDelta C_D = {d:.4f} gives the rigid glider at {u:g} m/s the paper's "
+                    f"L/D {eff['rigid_max_eta']} at {eff['rigid_alpha_deg']} deg (paper: "
+                    f"{eff['gain_percent']:+.2f} % at 15 mL)" for u, d in matched.items()]
 
 
 if __name__ == "__main__":
