@@ -27,6 +27,7 @@ for), so a sweep run in parts, or still running, can be looked at whole. Writes 
   does a drag level like the paper's explain its larger gain?
   (``fsi.glider.softwing.gain_with_added_drag``);
 * ``efficiency_U<speed>.png``, ``pitch_U<speed>.png``: eta(alpha) and CM_pitch(alpha) curves;
+  ``drag_polar_U<speed>.png``: C_D against C_L with the parabolic drag polars;
   with several speeds also ``efficiency_speeds.png``, one panel per speed;
 * with ``--roll V1,V2,..``: ``roll.csv`` / ``roll.png``, the roll moment at alpha = 0 for +V on
   the right wing and -V on the left (full model, both halves meshed) at the first speed, with
@@ -65,6 +66,7 @@ from fsi.glider.softwing import (
     max_efficiency,
     plot_by_inflation,
     plot_by_speed,
+    plot_drag_polars,
     plot_gain_with_added_drag,
     plot_lift_fit,
     roll_point,
@@ -230,6 +232,9 @@ def _summarise(out: Path, rows: list[dict], roll_rows: list[dict], speeds: list[
                           f"soft-wing glider, U = {s:g} m/s")
         plot_by_inflation(out / f"pitch_U{s:g}.png", at, "CM_pitch",
                           "CM pitch (nose-up +)", f"soft-wing glider, U = {s:g} m/s")
+        plot_drag_polars(out / f"drag_polar_U{s:g}.png", at,
+                         [f for f in fits if f["speed_m_s"] == s],
+                         f"soft-wing glider, U = {s:g} m/s")
     if len(speeds) > 1:
         plot_by_speed(out / "efficiency_speeds.png", rows, "eta", "CL/CD",
                       "soft-wing glider: L/D at each speed")

@@ -440,6 +440,7 @@ def test_soft_glider_summary_only_collects_what_is_done(tmp_path):
                                          "max_efficiency.md", "soft_wing_glider.json",
                                          "lift_fit.csv", "lift_fit.png",
                                          "drag_sensitivity.csv", "gain_added_drag.png",
+                                         "drag_polar_U0.26.png",
                                          "efficiency_U0.26.png", "pitch_U0.26.png"}, new
     summary = json.loads((tmp_path / "soft_wing_glider.json").read_text())
     rows = summary["rows"]

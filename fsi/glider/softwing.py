@@ -398,6 +398,44 @@ def plot_gain_with_added_drag(path, sens: list[dict], paper_gain_percent: float,
     plt.close(fig)
 
 
+def plot_drag_polars(path, rows: list[dict], fits: list[dict], title: str) -> None:
+    """C_D against C_L of one speed's polars, one colour per inflation (rank 0).
+
+    The converged points, the parabola C_D,min + k (C_L - C_L,m)^2 of each ``fit`` (a
+    ``fit_summary`` with ``inflation_mL``) through them, and its tangent from the origin,
+    whose slope is 1 / (maximum L/D).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    polars = {f["inflation_mL"]: f for f in fits}
+    for v in sorted({r["inflation_mL"] for r in rows}):
+        pts = sorted((r for r in rows if r["inflation_mL"] == v and r["converged"]),
+                     key=lambda r: r["CL"])
+        if not pts:
+            continue
+        cl = np.array([r["CL"] for r in pts])
+        (line,) = ax.plot(cl, [r["CD"] for r in pts], "o", ms=4, label=f"{v:g} mL")
+        f = polars.get(v, {})
+        if np.isfinite(f.get("eta_max_polar", np.nan)):
+            c = np.linspace(cl.min(), cl.max(), 100)
+            ax.plot(c, f["CD_min"] + f["CD_k"] * (c - f["CL_at_CD_min"]) ** 2, "-", lw=1,
+                    color=line.get_color())
+            c = np.array([0.0, f["CL_at_eta_max_polar"]])
+            ax.plot(c, c / f["eta_max_polar"], ":", lw=0.8, color=line.get_color())
+    ax.set_xlabel("CL")
+    ax.set_ylabel("CD")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title + " (lines: parabolas, dotted: tangents from the origin)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def plot_lift_fit(path, fits: list[dict]) -> None:
     """Zero-lift angle, C_M,pitch at 0 deg and aerodynamic centre against inflation (rank 0).
 
